@@ -1,0 +1,22 @@
+include(GoogleTest)
+
+# The certified QPs of the shared file, unpacked into the build tree.
+set(HELI_TEST_DATA_DIR ${CMAKE_CURRENT_BINARY_DIR}/data)
+file(MAKE_DIRECTORY ${HELI_TEST_DATA_DIR})
+add_custom_command(
+  OUTPUT ${HELI_TEST_DATA_DIR}/mpc_qps.txt
+  COMMAND gzip -dc ${CMAKE_CURRENT_SOURCE_DIR}/data/mpc_qps.txt.gz > ${HELI_TEST_DATA_DIR}/mpc_qps.txt
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/mpc_qps.txt.gz)
+add_custom_target(heli_test_data ALL DEPENDS ${HELI_TEST_DATA_DIR}/mpc_qps.txt)
+
+function(heli_test name)
+  add_executable(${name} ${name}.cpp)
+  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE HELI_TEST_DATA_DIR="${HELI_TEST_DATA_DIR}"
+                                             HELI_EXECUTABLE="$<TARGET_FILE:heli>")
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  add_dependencies(${name} heli_test_data)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
+endfunction()
+
+heli_test(test_qp_solver heli_qp_file)
