@@ -20,3 +20,4 @@ function(heli_test name)
 endfunction()
 
 heli_test(test_qp_solver heli_qp_file)
+heli_test(test_bullet_rig heli_bullet_rig)
