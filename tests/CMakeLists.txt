@@ -21,3 +21,5 @@ endfunction()
 
 heli_test(test_qp_solver heli_qp_file)
 heli_test(test_bullet_rig heli_bullet_rig)
+heli_test(test_model heli_model)
+heli_test(test_mpc heli_qp_file heli_step_metrics)
