@@ -1,0 +1,153 @@
+// heli: one executable, one subcommand per role (each node also runs alone, so the nodes can be
+// spread over hosts).
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "heli/common/config.hpp"
+#include "heli/common/node.hpp"
+#include "heli/controller/controller_node.hpp"
+#include "heli/estimator/estimator_node.hpp"
+#include "heli/monitor/monitor_node.hpp"
+#include "heli/plant/plant_node.hpp"
+#include "qp_tool.hpp"
+#include "setpoint_source.hpp"
+#include "sim_launcher.hpp"
+
+namespace {
+
+struct CommonOptions {
+  std::string config_path;
+  int domain = -1;
+};
+
+void add_common(CLI::App* cmd, CommonOptions& o) {
+  cmd->add_option("--config", o.config_path, "YAML file overriding any subset of the built-in defaults")
+      ->check(CLI::ExistingFile);
+  cmd->add_option("--domain", o.domain, "DDS domain id (overrides dds.domain)")->check(CLI::Range(0, 232));
+}
+
+heli::Config load(const CommonOptions& o) {
+  heli::Config c = o.config_path.empty() ? heli::default_config() : heli::load_config(o.config_path);
+  if (o.domain >= 0) c.domain = o.domain;
+  return c;
+}
+
+heli::Scenario scenario_of(const std::string& path, const heli::Config& c) {
+  return path.empty() ? heli::default_scenario() : heli::load_scenario(path, c.setpoints);
+}
+
+std::vector<std::string> split(const std::string& list) {
+  std::vector<std::string> out;
+  std::string item;
+  for (char ch : list + ",") {
+    if (ch != ',') {
+      item += ch;
+      continue;
+    }
+    if (!item.empty()) out.push_back(item);
+    item.clear();
+  }
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"heli: model predictive control of a 2-DOF helicopter over Fast DDS"};
+  app.require_subcommand(1);
+  CommonOptions common;
+
+  auto* sim = app.add_subcommand("sim", "fly a scenario in simulation: plant, estimator, controller, set-points and recorder as separate processes");
+  heli::SimOptions sim_options;
+  std::string scenario_path;
+  add_common(sim, common);
+  sim->add_option("--scenario", scenario_path, "set-point schedule (YAML); default: the two-step test")->check(CLI::ExistingFile);
+  auto* lockstep = sim->add_flag("--lockstep", "advance only when the command arrived (deterministic; default)");
+  auto* realtime = sim->add_flag("--realtime", "run on the wall clock, as on the rig");
+  lockstep->excludes(realtime);
+  sim->add_option("--record", sim_options.record_dir, "run folder for the CSV recording (default heli-runs/<date-time>)");
+
+  auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
+  heli::PlantNodeOptions plant_options;
+  std::string wait_for = "estimator,controller";
+  add_common(plant, common);
+  auto* plant_lockstep = plant->add_flag("--lockstep", "advance only when the command arrived (default)");
+  auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
+  plant_lockstep->excludes(plant_realtime);
+  plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(CLI::PositiveNumber);
+  plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts");
+
+  auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
+  add_common(estimator, common);
+
+  auto* controller = app.add_subcommand("controller", "the MPC controller participant");
+  heli::ControllerNodeOptions controller_options;
+  add_common(controller, common);
+  controller->add_flag("--wait-setpoints", controller_options.wait_for_setpoints,
+                       "be ready only once a complete set-point schedule has arrived");
+
+  auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
+  add_common(scenario, common);
+  scenario->add_option("--scenario", scenario_path, "set-point schedule (YAML); default: the two-step test")->check(CLI::ExistingFile);
+
+  auto* setpoint = app.add_subcommand("setpoint", "send one set-point to the running controller");
+  double theta = 0, psi = 0, at = 0;
+  add_common(setpoint, common);
+  setpoint->add_option("--theta", theta, "pitch set-point, rad")->required();
+  setpoint->add_option("--psi", psi, "yaw set-point, rad")->required();
+  setpoint->add_option("--at", at, "in force from this time of the run, s (default: at once)");
+
+  auto* monitor = app.add_subcommand("monitor", "list the topics live and optionally record them as CSV");
+  heli::MonitorOptions monitor_options;
+  bool quiet = false;
+  add_common(monitor, common);
+  monitor->add_option("--record", monitor_options.record_dir, "write one CSV per topic into this folder");
+  monitor->add_flag("--quiet", quiet, "do not print the live table");
+  monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
+  monitor->add_flag("--wait-for-writers", monitor_options.wait_for_writers, "be ready only once every data topic has a writer");
+
+  auto* qp = app.add_subcommand("qp", "solve every QP of a heli_qp_v1 file and compare with its optima");
+  std::string qp_file, qp_out;
+  qp->add_option("FILE", qp_file, "QP file")->required()->check(CLI::ExistingFile);
+  qp->add_option("--out", qp_out, "write one line per QP: its index, then the solution");
+
+  auto* config = app.add_subcommand("config", "print the effective configuration with units and ranges");
+  add_common(config, common);
+
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (*qp) return heli::run_qp_tool(qp_file, qp_out);
+    const heli::Config c = load(common);
+    if (*config) {
+      std::cout << heli::describe_config(c);
+      return 0;
+    }
+    if (*sim) {
+      sim_options.config_path = common.config_path;
+      sim_options.lockstep = !*realtime;
+      return heli::run_sim(sim_options, c, scenario_of(scenario_path, c));
+    }
+    if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
+    heli::install_stop_handlers();
+    if (*plant) {
+      plant_options.lockstep = !*plant_realtime;
+      if (plant->count("--duration") == 0) plant_options.duration = c.duration;
+      plant_options.wait_for = split(wait_for);
+      return heli::run_plant_node(c, plant_options);
+    }
+    if (*estimator) return heli::run_estimator_node(c, {});
+    if (*controller) return heli::run_controller_node(c, controller_options);
+    if (*scenario) return heli::run_scenario_source(c, scenario_of(scenario_path, c));
+    if (*monitor) {
+      monitor_options.live = !quiet;
+      return heli::run_monitor_node(c, monitor_options);
+    }
+  } catch (const heli::ConfigError& e) {
+    std::cerr << "heli: " << e.what() << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "heli: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 1;
+}

@@ -1,0 +1,61 @@
+#include "setpoint_source.hpp"
+
+#include "heli/common/node.hpp"
+
+namespace heli {
+namespace {
+
+msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t index, std::size_t count) {
+  msg::SetPoint s;
+  s.stamp(stamp);
+  s.theta(theta);
+  s.psi(psi);
+  s.index(std::uint32_t(index));
+  s.count(std::uint32_t(count));
+  return s;
+}
+
+}  // namespace
+
+int run_scenario_source(const Config& config, const Scenario& scenario) {
+  auto log = node_logger("setpoints");
+  Participant dds(config.domain, "setpoints");
+  NodeLifecycle lifecycle(dds, "setpoints", log);
+  Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
+  for (std::size_t i = 0; i < scenario.steps.size(); ++i) {
+    const ScenarioStep& s = scenario.steps[i];
+    writer.write(make_setpoint(s.t, s.theta, s.psi, i, scenario.steps.size()));
+  }
+  lifecycle.set(topics::NodeStateValue::ready, std::to_string(scenario.steps.size()) + " set-points over " +
+                                                   std::to_string(scenario.duration) + " s");
+  while (!stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  return 0;
+}
+
+int send_setpoint(const Config& config, double theta, double psi, double at) {
+  auto log = node_logger("setpoint");
+  const std::string why = check_setpoint(theta, psi, config.setpoints);
+  if (!why.empty()) {
+    log->error("set-point (theta {}, psi {}) rejected: {}", theta, psi, why);
+    return 2;
+  }
+  if (!std::isfinite(at) || at < 0) {
+    log->error("--at {} rejected: must be a finite time >= 0 s", at);
+    return 2;
+  }
+  Participant dds(config.domain, "setpoint");
+  Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
+  if (!wait_until([&] { return writer.matched() > 0; }, 5.0)) {
+    log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
+    return 1;
+  }
+  writer.write(make_setpoint(at, theta, psi, 0, 1));
+  if (!writer.wait_acknowledged(2.0)) {
+    log->error("the controller did not acknowledge the set-point");
+    return 1;
+  }
+  log->info("sent theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);
+  return 0;
+}
+
+}  // namespace heli

@@ -1,0 +1,68 @@
+// What every heli node shares: its lifecycle on heli/node_state (starting -> ready -> running ->
+// finished, or failsafe, each with the reason), the start-up handshake with its peers, logging,
+// and a stop flag set by SIGINT/SIGTERM.
+#pragma once
+
+#include <spdlog/spdlog.h>
+
+#include <chrono>
+#include <map>
+#include <memory>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "heli/common/dds.hpp"
+
+namespace heli {
+
+// SIGINT and SIGTERM set the flag that stop_requested() reads; nodes poll it between waits.
+void install_stop_handlers();
+bool stop_requested();
+void request_stop();
+
+// A logger named after the node, on stderr ("[controller] ...").
+std::shared_ptr<spdlog::logger> node_logger(const std::string& node);
+
+double wall_seconds();  // monotonic
+
+class NodeLifecycle {
+ public:
+  NodeLifecycle(Participant& participant, std::string node, std::shared_ptr<spdlog::logger> log);
+  void set(topics::NodeStateValue state, const std::string& detail);
+  topics::NodeStateValue state() const { return state_; }
+
+ private:
+  std::string node_;
+  std::shared_ptr<spdlog::logger> log_;
+  Writer<msg::NodeState> writer_;
+  topics::NodeStateValue state_ = topics::NodeStateValue::starting;
+};
+
+// The latest state of every other node on the domain.
+class PeerStates {
+ public:
+  explicit PeerStates(Participant& participant);
+  void poll();
+  // True once every named node has reported ready or running.
+  bool all_ready(const std::vector<std::string>& nodes);
+  bool reached(const std::string& node, topics::NodeStateValue state);
+
+ private:
+  Reader<msg::NodeState> reader_;
+  std::map<std::string, topics::NodeStateValue> states_;
+};
+
+// Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
+// passes; false on stop or timeout.
+template <class Predicate>
+bool wait_until(Predicate ready, double timeout_s) {
+  const double deadline = wall_seconds() + timeout_s;
+  while (!ready()) {
+    if (stop_requested() || wall_seconds() > deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return true;
+}
+
+}  // namespace heli

@@ -1,0 +1,65 @@
+// The topics of a heli system, in one place: name, message type and QoS.
+//
+// | topic                  | type             | writer -> readers                          |
+// |------------------------|------------------|--------------------------------------------|
+// | heli/measurement       | Measurement      | plant or gateway -> estimator, recorder    |
+// | heli/state_estimate    | StateEstimate    | estimator -> controller, recorder          |
+// | heli/actuator_command  | ActuatorCommand  | controller -> plant, estimator, recorder   |
+// | heli/controller_status | ControllerStatus | controller -> recorder, monitor            |
+// | heli/plant_truth       | PlantTruth       | plant -> recorder, monitor (never the loop)|
+// | heli/setpoint          | SetPoint         | scenario or `heli setpoint` -> controller  |
+// | heli/node_state        | NodeState        | every node -> every node                   |
+//
+// QoS, and why:
+// - Loop topics (measurement, estimate, command, status, truth): RELIABLE, because lockstep
+//   advances only on the reply and a lost sample would stall a step; on one host this costs
+//   ~40 us a hop (TOOLCHAIN.md). Writers keep the last 256 samples so a recorder that lags for a
+//   moment loses nothing; loop readers keep only the last one, since acting on an older sample
+//   than the newest is wrong in real time. VOLATILE: a late joiner must not act on old state.
+//   Deadline = the consumer's failsafe timeout (command: 200 ms at the plant; estimate and
+//   measurement: the estimate timeout), so a monitor sees the same silence the failsafe acts on;
+//   the failsafes themselves are timers in the nodes, so they also work in lockstep, where
+//   wall-clock gaps mean nothing.
+// - Set-points: RELIABLE, TRANSIENT_LOCAL, KEEP_ALL: a schedule is a few entries, every one
+//   matters, and a controller that joins late still receives all of it.
+// - Node states: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per node (keyed): the latest state of
+//   each node, also for late joiners; it drives the start-up handshake.
+// - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
+//   its peers (and the monitor) within a second instead of never (the DDS default).
+#pragma once
+
+#include <cstdint>
+
+#include "heli.h"
+#include "heliPubSubTypes.h"
+
+namespace heli::topics {
+
+enum class QosClass { loop, schedule, node_state };
+
+template <class T>
+struct Traits;
+
+#define HELI_TOPIC(Type, topic_name, qos_class)             \
+  template <>                                              \
+  struct Traits<msg::Type> {                               \
+    using PubSubType = msg::Type##PubSubType;              \
+    static constexpr const char* name = topic_name;        \
+    static constexpr QosClass qos = QosClass::qos_class;   \
+  };
+
+HELI_TOPIC(Measurement, "heli/measurement", loop)
+HELI_TOPIC(StateEstimate, "heli/state_estimate", loop)
+HELI_TOPIC(ActuatorCommand, "heli/actuator_command", loop)
+HELI_TOPIC(ControllerStatus, "heli/controller_status", loop)
+HELI_TOPIC(PlantTruth, "heli/plant_truth", loop)
+HELI_TOPIC(SetPoint, "heli/setpoint", schedule)
+HELI_TOPIC(NodeState, "heli/node_state", node_state)
+#undef HELI_TOPIC
+
+// NodeState::state values.
+enum class NodeStateValue : std::uint8_t { starting = 0, ready = 1, running = 2, failsafe = 3, finished = 4 };
+
+constexpr int kLoopWriterDepth = 256;
+
+}  // namespace heli::topics

@@ -1,0 +1,90 @@
+#include "heli/common/dds.hpp"
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
+#include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+
+namespace heli {
+namespace {
+
+eprosima::fastrtps::Duration_t duration(double seconds) {
+  const auto whole = static_cast<std::int32_t>(seconds);
+  return {whole, static_cast<std::uint32_t>((seconds - whole) * 1e9)};
+}
+
+// The parts of writer and reader QoS that must agree (topics.hpp says why).
+template <class Qos>
+void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options) {
+  qos.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
+  qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
+  qos.liveliness().lease_duration = duration(1.0);
+  qos.liveliness().announcement_period = duration(0.25);
+  if (qos_class == topics::QosClass::loop) {
+    qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    if (options.deadline > 0) qos.deadline().period = duration(options.deadline);
+    return;
+  }
+  qos.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+  if (qos_class == topics::QosClass::schedule) {
+    qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
+  } else {
+    qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+    qos.history().depth = 1;
+  }
+}
+
+}  // namespace
+
+Participant::Participant(int domain, const std::string& name) {
+  auto* factory = fdds::DomainParticipantFactory::get_instance();
+  fdds::DomainParticipantQos qos = factory->get_default_participant_qos();  // honours XML profiles
+  qos.name("heli_" + name);
+  participant_ = factory->create_participant(domain, qos);
+  if (participant_ == nullptr)
+    throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
+  publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
+  subscriber_ = participant_->create_subscriber(fdds::SUBSCRIBER_QOS_DEFAULT);
+  if (publisher_ == nullptr || subscriber_ == nullptr)
+    throw std::runtime_error("cannot create the DDS publisher or subscriber");
+}
+
+Participant::~Participant() {
+  participant_->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+}
+
+fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {
+  fdds::TypeSupport support(type);
+  auto found = topics_.find(name);
+  if (found != topics_.end()) return found->second;
+  support.register_type(participant_);
+  fdds::Topic* t = participant_->create_topic(name, support.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+  if (t == nullptr) throw std::runtime_error(std::string("cannot create topic ") + name);
+  topics_.emplace(name, t);
+  return t;
+}
+
+fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const QosOptions& options) const {
+  fdds::DataWriterQos qos = publisher_->get_default_datawriter_qos();
+  qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = topics::kLoopWriterDepth;
+  // A fast heartbeat lets wait_acknowledged() return within ~0.1 s instead of the default 3 s.
+  qos.reliable_writer_qos().times.heartbeatPeriod = duration(0.1);
+  common_qos(qos, qos_class, options);
+  return qos;
+}
+
+fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHistory history,
+                                            const QosOptions& options) const {
+  fdds::DataReaderQos qos = subscriber_->get_default_datareader_qos();
+  qos.history().kind = history == ReaderHistory::all ? fdds::KEEP_ALL_HISTORY_QOS : fdds::KEEP_LAST_HISTORY_QOS;
+  qos.history().depth = 1;
+  common_qos(qos, qos_class, options);
+  return qos;
+}
+
+bool Waiter::wait(double timeout_s) {
+  return waitset_.wait(active_, duration(timeout_s)) == ReturnCode_t::RETCODE_OK;
+}
+
+}  // namespace heli

@@ -1,0 +1,75 @@
+#include "heli/common/node.hpp"
+
+#include <spdlog/sinks/stdout_sinks.h>
+
+#include <atomic>
+#include <csignal>
+
+namespace heli {
+namespace {
+std::atomic<bool> g_stop{false};
+void on_signal(int) { g_stop = true; }
+}  // namespace
+
+void install_stop_handlers() {
+  std::signal(SIGINT, on_signal);
+  std::signal(SIGTERM, on_signal);
+}
+bool stop_requested() { return g_stop; }
+void request_stop() { g_stop = true; }
+
+std::shared_ptr<spdlog::logger> node_logger(const std::string& node) {
+  auto log = spdlog::get(node);
+  if (log) return log;
+  log = spdlog::stderr_logger_st(node);
+  log->set_pattern("[%H:%M:%S.%e] [" + node + "] %^%l%$: %v");
+  return log;
+}
+
+double wall_seconds() {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+NodeLifecycle::NodeLifecycle(Participant& participant, std::string node,
+                             std::shared_ptr<spdlog::logger> log)
+    : node_(std::move(node)), log_(std::move(log)), writer_(participant.writer<msg::NodeState>()) {
+  set(topics::NodeStateValue::starting, "waiting for peers");
+}
+
+void NodeLifecycle::set(topics::NodeStateValue state, const std::string& detail) {
+  static const char* const names[] = {"starting", "ready", "running", "failsafe", "finished"};
+  state_ = state;
+  msg::NodeState s;
+  s.node(node_);
+  s.state(static_cast<std::uint8_t>(state));
+  s.detail(detail.substr(0, 128));
+  writer_.write(s);
+  const auto level = state == topics::NodeStateValue::failsafe ? spdlog::level::warn : spdlog::level::info;
+  log_->log(level, "{}: {}", names[static_cast<int>(state)], detail);
+}
+
+PeerStates::PeerStates(Participant& participant)
+    : reader_(participant.reader<msg::NodeState>(ReaderHistory::latest)) {}
+
+void PeerStates::poll() {
+  msg::NodeState s;
+  while (reader_.take(s)) states_[s.node().to_string()] = static_cast<topics::NodeStateValue>(s.state());
+}
+
+bool PeerStates::all_ready(const std::vector<std::string>& nodes) {
+  poll();
+  for (const std::string& n : nodes) {
+    auto it = states_.find(n);
+    if (it == states_.end()) return false;
+    if (it->second != topics::NodeStateValue::ready && it->second != topics::NodeStateValue::running) return false;
+  }
+  return true;
+}
+
+bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) {
+  poll();
+  auto it = states_.find(node);
+  return it != states_.end() && it->second == state;
+}
+
+}  // namespace heli

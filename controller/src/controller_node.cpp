@@ -1,0 +1,185 @@
+#include "heli/controller/controller_node.hpp"
+
+#include <chrono>
+#include <cmath>
+
+#include "heli/common/node.hpp"
+#include "heli/controller/incremental_mpc.hpp"
+#include "heli/controller/setpoint_schedule.hpp"
+
+namespace heli {
+namespace {
+
+using topics::NodeStateValue;
+using Mpc = IncrementalMpc<double>;
+
+class ControllerNode {
+ public:
+  ControllerNode(const Config& config, const ControllerNodeOptions& options)
+      : config_(config),
+        options_(options),
+        log_(node_logger("controller")),
+        dds_(config.domain, "controller"),
+        lifecycle_(dds_, "controller", log_),
+        peers_(dds_),
+        estimate_reader_(dds_.reader<msg::StateEstimate>(ReaderHistory::latest)),
+        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)),
+        command_writer_(dds_.writer<msg::ActuatorCommand>({config.command_timeout})),
+        status_writer_(dds_.writer<msg::ControllerStatus>()) {
+    const IncrementalModel model = incremental_model(zoh_discretize(continuous_model(config.model), config.mpc.Ts));
+    if (!mpc_.configure(model, config.mpc))
+      throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
+    const MotorSignals trim = trim_inputs(config.model);
+    u_prev_ << trim.pitch, trim.yaw;
+    waiter_.attach(estimate_reader_.data_available());
+    waiter_.attach(setpoint_reader_.data_available());
+  }
+
+  int run() {
+    const bool ok = wait_until(
+        [&] {
+          take_setpoints();
+          return estimate_reader_.matched() > 0 && command_writer_.matched() > 0 &&
+                 (!options_.wait_for_setpoints || schedule_.complete());
+        },
+        options_.startup_timeout);
+    if (!ok) {
+      if (stop_requested()) return 0;
+      log_->error("not ready within {} s (estimate writers {}, command readers {}, set-point schedule {})",
+                  options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
+                  schedule_.complete() ? "complete" : "incomplete");
+      return 1;
+    }
+    lifecycle_.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
+                                              " m=" + std::to_string(config_.mpc.control_horizon) + ", " +
+                                              std::to_string(schedule_.pending()) + " set-points scheduled");
+    while (!stop_requested()) {
+      waiter_.wait(0.02);
+      take_setpoints();
+      msg::StateEstimate e;
+      while (estimate_reader_.take(e)) handle(e);
+      watch_silence();
+    }
+    return 0;
+  }
+
+ private:
+  void take_setpoints() {
+    msg::SetPoint s;
+    while (setpoint_reader_.take(s)) {
+      const std::string why = std::isfinite(s.stamp()) && s.stamp() >= 0
+                                  ? check_setpoint(s.theta(), s.psi(), config_.setpoints)
+                                  : "stamp " + std::to_string(s.stamp()) + " is not a finite time >= 0";
+      if (!why.empty()) {
+        log_->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
+        continue;
+      }
+      if (!schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count()))
+        log_->error("rejected set-point at t = {} s: {} set-points pending already", s.stamp(),
+                    SetpointSchedule::kCapacity);
+    }
+  }
+
+  void handle(const msg::StateEstimate& e) {
+    const double x[kStates] = {e.theta(), e.psi(), e.theta_dot(), e.psi_dot()};
+    for (double v : x) {
+      if (std::isfinite(v)) continue;
+      log_->error("estimate k={} is not finite: no command for it", e.k());
+      return;
+    }
+    if (have_previous_ && e.k() <= last_k_) return;  // older than what was already answered
+    last_estimate_wall_ = wall_seconds();
+    if (lifecycle_.state() != NodeStateValue::running)
+      lifecycle_.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()));
+
+    const auto started = std::chrono::steady_clock::now();
+    Eigen::Matrix<double, kStates, 1> state(x[0], x[1], x[2], x[3]);
+    if (!have_previous_) x_prev_ = state;  // at rest before the first sample: dx = 0
+    Mpc::IncrementalState xi;
+    xi << state - x_prev_, state.head<kOutputs>();  // x_i(k) = [x(k) - x(k-1); y(k)]
+    const SetpointSchedule::Entry& sp = schedule_.at(e.stamp());
+    const Mpc::Output ysp(sp.theta, sp.psi);
+    const Mpc::Step& step = mpc_.step(xi, ysp, u_prev_);
+    const double solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+
+    publish(e, xi, ysp, step, solve_time);
+    if (step.status != QpStatus::optimal)
+      log_->warn("k={}: QP {} after {} iterations: holding u(k-1)", e.k(), to_string(step.status), step.iterations);
+    u_prev_ = step.u;
+    x_prev_ = state;
+    last_k_ = e.k();
+    have_previous_ = true;
+  }
+
+  void publish(const msg::StateEstimate& e, const Mpc::IncrementalState& xi, const Mpc::Output& ysp,
+               const Mpc::Step& step, double solve_time) {
+    const bool held = step.status != QpStatus::optimal;
+    msg::ActuatorCommand c;
+    c.k(e.k());
+    c.stamp(e.stamp());
+    c.vm_pitch(step.u(0));
+    c.vm_yaw(step.u(1));
+    c.du_pitch(step.du(0));
+    c.du_yaw(step.du(1));
+    for (int i = 0; i < kIncrementalStates; ++i) c.xi()[i] = xi(i);
+    c.u_prev()[0] = u_prev_(0);
+    c.u_prev()[1] = u_prev_(1);
+    c.setpoint()[0] = ysp(0);
+    c.setpoint()[1] = ysp(1);
+    c.qp_status(static_cast<std::uint8_t>(step.status));
+    c.held(held);
+    command_writer_.write(c);
+
+    msg::ControllerStatus s;
+    s.k(e.k());
+    s.stamp(e.stamp());
+    s.qp_status(static_cast<std::uint8_t>(step.status));
+    s.held(held);
+    s.iterations(step.iterations);
+    s.solve_time(solve_time);
+    s.cost(step.cost);
+    s.active_lower(step.active_lower);
+    s.active_upper(step.active_upper);
+    status_writer_.write(s);
+  }
+
+  // Without fresh estimates the controller must not act on stale state: it stops commanding,
+  // and the plant's command timeout turns the motors off.
+  void watch_silence() {
+    if (lifecycle_.state() != NodeStateValue::running) return;
+    const double silence = wall_seconds() - last_estimate_wall_;
+    if (silence <= config_.estimate_timeout) return;
+    if (peers_.reached("plant", NodeStateValue::finished))
+      lifecycle_.set(NodeStateValue::finished, "the plant finished its run");
+    else
+      lifecycle_.set(NodeStateValue::failsafe,
+                     "no estimate for " + std::to_string(int(silence * 1000)) + " ms: stopped commanding");
+  }
+
+  const Config& config_;
+  ControllerNodeOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
+  Mpc mpc_;
+  SetpointSchedule schedule_;
+  Mpc::Input u_prev_;
+  Eigen::Matrix<double, kStates, 1> x_prev_ = Eigen::Matrix<double, kStates, 1>::Zero();
+  std::uint32_t last_k_ = 0;
+  bool have_previous_ = false;
+  double last_estimate_wall_ = 0;
+  Participant dds_;
+  NodeLifecycle lifecycle_;
+  PeerStates peers_;
+  Reader<msg::StateEstimate> estimate_reader_;
+  Reader<msg::SetPoint> setpoint_reader_;
+  Writer<msg::ActuatorCommand> command_writer_;
+  Writer<msg::ControllerStatus> status_writer_;
+  Waiter waiter_;
+};
+
+}  // namespace
+
+int run_controller_node(const Config& config, const ControllerNodeOptions& options) {
+  return ControllerNode(config, options).run();
+}
+
+}  // namespace heli

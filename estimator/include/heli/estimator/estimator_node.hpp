@@ -1,0 +1,14 @@
+// The estimator participant: measurements in, state estimates out.
+#pragma once
+
+#include "heli/common/config.hpp"
+
+namespace heli {
+
+struct EstimatorNodeOptions {
+  double startup_timeout = 30;  // s
+};
+
+int run_estimator_node(const Config& config, const EstimatorNodeOptions& options);
+
+}  // namespace heli

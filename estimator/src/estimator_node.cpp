@@ -1,0 +1,136 @@
+#include "heli/estimator/estimator_node.hpp"
+
+#include <cmath>
+
+#include "heli/common/node.hpp"
+#include "heli/estimator/estimators.hpp"
+
+namespace heli {
+namespace {
+
+using topics::NodeStateValue;
+using Output = Eigen::Matrix<double, kOutputs, 1>;
+using Input = Eigen::Matrix<double, kInputs, 1>;
+
+// The configured estimator behind one interface; built once, before the loop.
+class StateEstimator {
+ public:
+  explicit StateEstimator(const Config& config) : kind_(config.estimator.kind) {
+    const bool ok = kind_ == EstimatorKind::kalman
+                        ? kalman_.configure(config.model, config.estimator.kalman, config.mpc.Ts)
+                        : derivative_.configure(config.estimator.derivative_filter, config.mpc.Ts);
+    if (!ok) throw std::runtime_error("estimator settings rejected (see `heli config` for the ranges)");
+  }
+
+  const Estimate<double>& update(const Output& y, const Input& u_applied) {
+    if (!started_) {
+      started_ = true;
+      if (kind_ == EstimatorKind::kalman) {
+        Eigen::Matrix<double, kStates, 1> x0 = Eigen::Matrix<double, kStates, 1>::Zero();
+        x0.head<kOutputs>() = y;
+        kalman_.reset(x0);
+      } else {
+        derivative_.reset(y);
+      }
+    }
+    return kind_ == EstimatorKind::kalman ? kalman_.update(y, u_applied) : derivative_.update(y);
+  }
+
+  const char* name() const { return kind_ == EstimatorKind::kalman ? "Kalman filter" : "derivative filter"; }
+
+ private:
+  EstimatorKind kind_;
+  bool started_ = false;
+  DerivativeFilter<double> derivative_;
+  KalmanFilter<double> kalman_;
+};
+
+class EstimatorNode {
+ public:
+  EstimatorNode(const Config& config, const EstimatorNodeOptions& options)
+      : config_(config),
+        options_(options),
+        log_(node_logger("estimator")),
+        estimator_(config),
+        dds_(config.domain, "estimator"),
+        lifecycle_(dds_, "estimator", log_),
+        peers_(dds_),
+        measurement_reader_(dds_.reader<msg::Measurement>(ReaderHistory::latest)),
+        estimate_writer_(dds_.writer<msg::StateEstimate>({config.estimate_timeout})) {
+    waiter_.attach(measurement_reader_.data_available());
+  }
+
+  int run() {
+    if (!wait_until([&] { return measurement_reader_.matched() > 0 && estimate_writer_.matched() > 0; },
+                    options_.startup_timeout)) {
+      if (stop_requested()) return 0;
+      log_->error("no plant and controller within {} s (measurement writers {}, estimate readers {})",
+                  options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched());
+      return 1;
+    }
+    lifecycle_.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
+    while (!stop_requested()) {
+      waiter_.wait(0.02);
+      msg::Measurement m;
+      while (measurement_reader_.take(m)) handle(m);
+      watch_silence();
+    }
+    return 0;
+  }
+
+ private:
+  void handle(const msg::Measurement& m) {
+    if (!std::isfinite(m.theta()) || !std::isfinite(m.psi()) || !std::isfinite(m.vm_pitch()) ||
+        !std::isfinite(m.vm_yaw())) {
+      log_->error("measurement k={} is not finite (theta {}, psi {}): no estimate for it", m.k(), m.theta(), m.psi());
+      return;
+    }
+    if (lifecycle_.state() != NodeStateValue::running)
+      lifecycle_.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()));
+    last_measurement_wall_ = wall_seconds();
+    const Estimate<double>& e = estimator_.update(Output(m.theta(), m.psi()), Input(m.vm_pitch(), m.vm_yaw()));
+    msg::StateEstimate out;
+    out.k(m.k());
+    out.stamp(m.stamp());
+    out.theta(e.x(0));
+    out.psi(e.x(1));
+    out.theta_dot(e.x(2));
+    out.psi_dot(e.x(3));
+    out.innovation_theta(e.innovation(0));
+    out.innovation_psi(e.innovation(1));
+    estimate_writer_.write(out);
+  }
+
+  // Stale state must not reach the controller: when measurements stop, so do the estimates
+  // (the controller then stops commanding and the plant turns the motors off).
+  void watch_silence() {
+    if (lifecycle_.state() != NodeStateValue::running) return;
+    const double silence = wall_seconds() - last_measurement_wall_;
+    if (silence <= config_.estimate_timeout) return;
+    if (peers_.reached("plant", NodeStateValue::finished))
+      lifecycle_.set(NodeStateValue::finished, "the plant finished its run");
+    else
+      lifecycle_.set(NodeStateValue::failsafe,
+                     "no measurement for " + std::to_string(int(silence * 1000)) + " ms: no estimates");
+  }
+
+  const Config& config_;
+  EstimatorNodeOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
+  StateEstimator estimator_;
+  Participant dds_;
+  NodeLifecycle lifecycle_;
+  PeerStates peers_;
+  Reader<msg::Measurement> measurement_reader_;
+  Writer<msg::StateEstimate> estimate_writer_;
+  Waiter waiter_;
+  double last_measurement_wall_ = 0;
+};
+
+}  // namespace
+
+int run_estimator_node(const Config& config, const EstimatorNodeOptions& options) {
+  return EstimatorNode(config, options).run();
+}
+
+}  // namespace heli

@@ -1,0 +1,76 @@
+#include "heli/monitor/csv_format.hpp"
+
+#include <iomanip>
+
+namespace heli {
+namespace {
+
+// Writes values comma-separated with round-trip precision.
+class Row {
+ public:
+  explicit Row(std::ostream& out) : out_(out) { out_ << std::setprecision(17); }
+  ~Row() { out_ << '\n'; }
+  template <class T>
+  Row& operator<<(const T& v) {
+    if (!first_) out_ << ',';
+    first_ = false;
+    out_ << +v;  // '+' prints octets as numbers
+    return *this;
+  }
+  template <class T, std::size_t N>
+  Row& operator<<(const std::array<T, N>& a) {
+    for (const T& v : a) *this << v;
+    return *this;
+  }
+
+ private:
+  std::ostream& out_;
+  bool first_ = true;
+};
+
+}  // namespace
+
+void write_csv_header(std::ostream& o, const msg::Measurement&) { o << "k,stamp,theta,psi,vm_pitch,vm_yaw\n"; }
+void write_csv_row(std::ostream& o, const msg::Measurement& m) {
+  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.vm_pitch() << m.vm_yaw();
+}
+
+void write_csv_header(std::ostream& o, const msg::StateEstimate&) {
+  o << "k,stamp,theta,psi,theta_dot,psi_dot,innovation_theta,innovation_psi\n";
+}
+void write_csv_row(std::ostream& o, const msg::StateEstimate& m) {
+  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.innovation_theta()
+         << m.innovation_psi();
+}
+
+void write_csv_header(std::ostream& o, const msg::ActuatorCommand&) {
+  o << "k,stamp,vm_pitch,vm_yaw,du_pitch,du_yaw,xi_0,xi_1,xi_2,xi_3,xi_4,xi_5,u_prev_0,u_prev_1,"
+       "setpoint_0,setpoint_1,qp_status,held\n";
+}
+void write_csv_row(std::ostream& o, const msg::ActuatorCommand& m) {
+  Row(o) << m.k() << m.stamp() << m.vm_pitch() << m.vm_yaw() << m.du_pitch() << m.du_yaw() << m.xi() << m.u_prev()
+         << m.setpoint() << m.qp_status() << m.held();
+}
+
+void write_csv_header(std::ostream& o, const msg::ControllerStatus&) {
+  o << "k,stamp,qp_status,held,iterations,solve_time,cost,active_lower,active_upper\n";
+}
+void write_csv_row(std::ostream& o, const msg::ControllerStatus& m) {
+  Row(o) << m.k() << m.stamp() << m.qp_status() << m.held() << m.iterations() << m.solve_time() << m.cost()
+         << m.active_lower() << m.active_upper();
+}
+
+void write_csv_header(std::ostream& o, const msg::PlantTruth&) {
+  o << "k,stamp,theta,psi,theta_dot,psi_dot,vm_pitch,vm_yaw,failsafe,command_latency\n";
+}
+void write_csv_row(std::ostream& o, const msg::PlantTruth& m) {
+  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.vm_pitch() << m.vm_yaw()
+         << m.failsafe() << m.command_latency();
+}
+
+void write_csv_header(std::ostream& o, const msg::SetPoint&) { o << "stamp,theta,psi,index,count\n"; }
+void write_csv_row(std::ostream& o, const msg::SetPoint& m) {
+  Row(o) << m.stamp() << m.theta() << m.psi() << m.index() << m.count();
+}
+
+}  // namespace heli

@@ -1,0 +1,35 @@
+#include "heli/monitor/csv_table.hpp"
+
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace heli {
+
+CsvTable CsvTable::read(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error("cannot read " + path);
+  CsvTable t;
+  t.path_ = path;
+  std::string line, cell;
+  std::vector<std::vector<double>*> order;
+  if (!std::getline(in, line)) throw std::runtime_error(path + ": empty file");
+  std::istringstream header(line);
+  while (std::getline(header, cell, ',')) order.push_back(&t.columns_[cell]);
+  for (std::size_t row = 2; std::getline(in, line); ++row) {
+    std::istringstream cells(line);
+    std::size_t i = 0;
+    for (; i < order.size() && std::getline(cells, cell, ','); ++i) order[i]->push_back(std::stod(cell));
+    if (i != order.size()) throw std::runtime_error(path + ":" + std::to_string(row) + ": too few columns");
+    ++t.rows_;
+  }
+  return t;
+}
+
+const std::vector<double>& CsvTable::column(const std::string& name) const {
+  auto it = columns_.find(name);
+  if (it == columns_.end()) throw std::runtime_error(path_ + ": no column '" + name + "'");
+  return it->second;
+}
+
+}  // namespace heli
