@@ -15,6 +15,7 @@ eprosima::fastrtps::Duration_t duration(double seconds) {
 // The parts of writer and reader QoS that must agree (topics.hpp says why).
 template <class Qos>
 void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options) {
+  //qos.data_sharing().off();
   qos.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
   qos.liveliness().lease_duration = duration(1.0);
@@ -81,10 +82,6 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
   qos.history().depth = 1;
   common_qos(qos, qos_class, options);
   return qos;
-}
-
-bool Waiter::wait(double timeout_s) {
-  return waitset_.wait(active_, duration(timeout_s)) == ReturnCode_t::RETCODE_OK;
 }
 
 }  // namespace heli

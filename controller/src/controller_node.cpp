@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <mutex>
 
 #include "heli/common/node.hpp"
 #include "heli/controller/incremental_mpc.hpp"
@@ -31,8 +32,6 @@ class ControllerNode {
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
     const MotorSignals trim = trim_inputs(config.model);
     u_prev_ << trim.pitch, trim.yaw;
-    waiter_.attach(estimate_reader_.data_available());
-    waiter_.attach(setpoint_reader_.data_available());
   }
 
   int run() {
@@ -53,13 +52,20 @@ class ControllerNode {
     lifecycle_.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
                                               " m=" + std::to_string(config_.mpc.control_horizon) + ", " +
                                               std::to_string(schedule_.pending()) + " set-points scheduled");
-    while (!stop_requested()) {
-      waiter_.wait(0.02);
+    estimate_reader_.on_data([this] {
+      std::lock_guard<std::mutex> lock(mutex_);
       take_setpoints();
       msg::StateEstimate e;
       while (estimate_reader_.take(e)) handle(e);
+    });
+    while (!stop_requested()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      std::lock_guard<std::mutex> lock(mutex_);
+      take_setpoints();
       watch_silence();
     }
+    estimate_reader_.on_data(nullptr);
+    std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
     return 0;
   }
 
@@ -173,7 +179,7 @@ class ControllerNode {
   Reader<msg::SetPoint> setpoint_reader_;
   Writer<msg::ActuatorCommand> command_writer_;
   Writer<msg::ControllerStatus> status_writer_;
-  Waiter waiter_;
+  std::mutex mutex_;  // the receive thread answers estimates, the main thread watches for silence
 };
 
 }  // namespace

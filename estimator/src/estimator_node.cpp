@@ -1,6 +1,7 @@
 #include "heli/estimator/estimator_node.hpp"
 
 #include <cmath>
+#include <mutex>
 
 #include "heli/common/node.hpp"
 #include "heli/estimator/estimators.hpp"
@@ -57,7 +58,6 @@ class EstimatorNode {
         peers_(dds_),
         measurement_reader_(dds_.reader<msg::Measurement>(ReaderHistory::latest)),
         estimate_writer_(dds_.writer<msg::StateEstimate>({config.estimate_timeout})) {
-    waiter_.attach(measurement_reader_.data_available());
   }
 
   int run() {
@@ -69,12 +69,18 @@ class EstimatorNode {
       return 1;
     }
     lifecycle_.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
-    while (!stop_requested()) {
-      waiter_.wait(0.02);
+    measurement_reader_.on_data([this] {
+      std::lock_guard<std::mutex> lock(mutex_);
       msg::Measurement m;
       while (measurement_reader_.take(m)) handle(m);
+    });
+    while (!stop_requested()) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+      std::lock_guard<std::mutex> lock(mutex_);
       watch_silence();
     }
+    measurement_reader_.on_data(nullptr);
+    std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
     return 0;
   }
 
@@ -123,7 +129,7 @@ class EstimatorNode {
   PeerStates peers_;
   Reader<msg::Measurement> measurement_reader_;
   Writer<msg::StateEstimate> estimate_writer_;
-  Waiter waiter_;
+  std::mutex mutex_;  // the receive thread handles samples, the main thread watches for silence
   double last_measurement_wall_ = 0;
 };
 

@@ -32,7 +32,7 @@ class TypedChannel : public Channel {
  public:
   TypedChannel(Participant& dds, Waiter& waiter, const std::string& record_dir)
       : reader_(dds.reader<T>(ReaderHistory::all)) {
-    waiter.attach(reader_.data_available());
+    reader_.notify(waiter);
     if (record_dir.empty()) return;
     std::string file = topics::Traits<T>::name;
     file = file.substr(file.find('/') + 1) + ".csv";

@@ -34,7 +34,7 @@ class PlantNode {
         measurement_writer_(dds_.writer<msg::Measurement>({config.estimate_timeout})),
         truth_writer_(dds_.writer<msg::PlantTruth>()),
         command_reader_(dds_.reader<msg::ActuatorCommand>(ReaderHistory::latest)) {
-    waiter_.attach(command_reader_.data_available());
+    command_reader_.notify(waiter_);
     latencies_.reserve(std::size_t(options.duration / config.mpc.Ts) + 2);
   }
 
@@ -169,9 +169,12 @@ class PlantNode {
   }
 
   void finish(int samples) {
+    const double flown = wall_seconds() - start_wall_;
     truth_writer_.wait_acknowledged(2.0);
     measurement_writer_.wait_acknowledged(2.0);
-    std::string detail = "flew " + std::to_string(samples) + " samples";
+    char rate[64];
+    std::snprintf(rate, sizeof rate, " in %.3f s (%.0f samples/s)", flown, (samples + 1) / flown);
+    std::string detail = "flew " + std::to_string(samples + 1) + " samples" + rate;
     if (!latencies_.empty()) {
       std::sort(latencies_.begin(), latencies_.end());
       const auto at = [&](double q) { return latencies_[std::size_t(q * (latencies_.size() - 1))] * 1e6; };

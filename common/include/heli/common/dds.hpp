@@ -3,7 +3,11 @@
 // entity that could not be created.
 #pragma once
 
-#include <fastdds/dds/core/condition/WaitSet.hpp>
+#include <condition_variable>
+#include <functional>
+#include <fastdds/dds/subscriber/DataReaderListener.hpp>
+#include <memory>
+#include <mutex>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -30,6 +34,31 @@ struct QosOptions {
 };
 
 class Participant;
+
+// Wakes a node's thread when one of its readers has data (signalled from the DDS listener
+// thread) or a timeout passes. Nodes wait in short slices and check their stop flag in between.
+class Waiter {
+ public:
+  // True if data arrived before the timeout.
+  bool wait(double timeout_s) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    const bool woke = ready_.wait_for(lock, std::chrono::duration<double>(timeout_s), [&] { return pending_; });
+    pending_ = false;
+    return woke;
+  }
+  void notify() {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      pending_ = true;
+    }
+    ready_.notify_one();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable ready_;
+  bool pending_ = false;
+};
 
 template <class T>
 class Writer {
@@ -78,14 +107,37 @@ class Reader {
     reader_->get_requested_deadline_missed_status(s);
     return s.total_count;
   }
-  fdds::Condition& data_available() { return reader_->get_statuscondition(); }
+  // Calls `callback` on the DDS receive thread whenever data arrives. Reacting right there saves
+  // a thread wake-up per hop, which is most of the latency of a lockstep chain.
+  // An empty callback removes it.
+  void on_data(std::function<void()> callback) {
+    reader_->set_listener(nullptr);
+    listener_.reset();
+    if (!callback) return;
+    listener_ = std::make_unique<Listener>(std::move(callback));
+    reader_->set_listener(listener_.get(), fdds::StatusMask::data_available());
+  }
+  // Wakes `waiter` whenever data arrives.
+  void notify(Waiter& waiter) {
+    on_data([&waiter] { waiter.notify(); });
+  }
 
  private:
   friend class Participant;
-  explicit Reader(fdds::DataReader* r) : reader_(r) {
-    reader_->get_statuscondition().set_enabled_statuses(fdds::StatusMask::data_available());
-  }
+  struct Listener : fdds::DataReaderListener {
+    explicit Listener(std::function<void()> f) : callback(std::move(f)) {}
+    void on_data_available(fdds::DataReader*) override { callback(); }
+    std::function<void()> callback;
+  };
+  explicit Reader(fdds::DataReader* r) : reader_(r) {}
   fdds::DataReader* reader_;
+  std::unique_ptr<Listener> listener_;
+
+ public:
+  Reader(Reader&&) = default;
+  ~Reader() {
+    if (listener_) reader_->set_listener(nullptr);  // no callback into a destroyed listener
+  }
 };
 
 class Participant {
@@ -123,19 +175,6 @@ class Participant {
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, fdds::Topic*> topics_;
-};
-
-// Blocks a node's thread until one of its readers has data or a timeout passes. Nodes wait in
-// short slices and check their stop flag in between (a signal handler cannot wake a WaitSet).
-class Waiter {
- public:
-  void attach(fdds::Condition& condition) { waitset_.attach_condition(condition); }
-  // True if data arrived before the timeout.
-  bool wait(double timeout_s);
-
- private:
-  fdds::WaitSet waitset_;
-  fdds::ConditionSeq active_;
 };
 
 }  // namespace heli

@@ -67,7 +67,6 @@ class DualActiveSetQp {
     Eigen::LLT<Matrix> llt(H);
     if (llt.info() != Eigen::Success) return false;
     Matrix L = llt.matrixL();
-    if (L.diagonal().minCoeff() <= Scalar(0)) return false;
     H_ = H;
     A_ = A;
     J0_ = Matrix::Identity(n_, n_);

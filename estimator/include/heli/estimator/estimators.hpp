@@ -14,6 +14,8 @@
 
 namespace heli {
 
+// The defaults sit at the optimum of a sweep on tests/test_estimators.cpp's run (1..5 Hz,
+// damping 0.5..1): lower cutoffs lag, higher ones pass the quantization steps into the rate.
 struct DerivativeFilterSettings {
   double cutoff_hz = 3.0;   // Hz, natural frequency of the low-pass before differentiation
   double damping = 0.7071;  // of that second-order low-pass
@@ -26,7 +28,7 @@ struct DerivativeFilterSettings {
 struct KalmanSettings {
   double acceleration_noise = 0.05;  // rad/s^2, std of the white acceleration disturbance
   double disturbance_noise = 0.05;   // rad/s^2 per sqrt(s), random walk of the input disturbance
-  double measurement_noise = 4.5e-4;  // rad, std of the angle measurement (4096 counts: q/sqrt(12) = 4.4e-4)
+  double measurement_noise = 4.5e-4;  // rad, angle measurement std (4096 counts: q/sqrt(12)=4.4e-4)
 };
 
 template <typename Scalar>
@@ -69,7 +71,8 @@ class DerivativeFilter {
         !(s.damping > 0) || !std::isfinite(s.damping))
       return false;
     const double wn = 2.0 * 3.14159265358979323846 * s.cutoff_hz;
-    // Augmented, in time normalised by Ts: d/dsig [z; u; w] = [A Ts, B Ts, 0; 0 0 1; 0 0 0] [z; u; w]
+    // Augmented, in time sig = t/Ts normalised by Ts:
+    //   d/dsig [z; u; w] = [A Ts, B Ts, 0; 0 0 1; 0 0 0] [z; u; w]
     // with u the angle at the start of the sample and w = y(k) - y(k-1) its increment.
     Eigen::Matrix<double, 4, 4> M = Eigen::Matrix<double, 4, 4>::Zero();
     M(0, 1) = Ts;
@@ -166,6 +169,8 @@ class KalmanFilter {
         !positive(s.measurement_noise))
       return false;
     const LinearModel c = continuous_model(params);
+    // Checked before matrix_exponential, whose scaling loop would not end on an infinite norm.
+    if (!c.A.allFinite() || !c.B.allFinite()) return false;
     // exp([Aa Ba Ea; 0 0 0; 0 0 0] Ts) with Aa = [A E; 0 0], Ba = [B; 0], E = [0; I]: the last
     // block column is the ZOH input matrix G of a piecewise-constant acceleration.
     constexpr int N = kAug + kInputs + kOutputs;
@@ -181,7 +186,7 @@ class KalmanFilter {
     const Eigen::Matrix<double, kAug, kInputs> B = E.template block<kAug, kInputs>(0, kAug);
     const Eigen::Matrix<double, kAug, kOutputs> G =
         E.template block<kAug, kOutputs>(0, kAug + kInputs);
-    if (!A.allFinite() || !B.allFinite()) return false;
+    if (!A.allFinite() || !B.allFinite() || !G.allFinite()) return false;
 
     Eigen::Matrix<double, kOutputs, kAug> C = Eigen::Matrix<double, kOutputs, kAug>::Zero();
     C.template leftCols<kOutputs>().setIdentity();
