@@ -1,0 +1,89 @@
+// Runs the real `heli` executable as child processes for the end-to-end tests.
+#pragma once
+
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <thread>
+#include <vector>
+
+namespace heli::test {
+
+class Process {
+ public:
+  // Starts HELI_EXECUTABLE with args; stdout and stderr go to files in `log_dir`.
+  Process(const std::vector<std::string>& args, const std::string& log_dir, const std::string& name)
+      : out_(log_dir + "/" + name + ".out"), err_(log_dir + "/" + name + ".err") {
+    std::vector<char*> argv;
+    std::string exe = HELI_EXECUTABLE;
+    argv.push_back(exe.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    pid_ = fork();
+    if (pid_ == 0) {
+      if (!freopen(out_.c_str(), "w", stdout) || !freopen(err_.c_str(), "w", stderr)) _exit(126);
+      execv(exe.c_str(), argv.data());
+      _exit(127);
+    }
+  }
+  ~Process() {
+    if (!exited_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, &status_, 0);
+    }
+  }
+
+  // Waits up to timeout_s; returns false if it is still running.
+  bool wait(double timeout_s) {
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    while (!exited_) {
+      if (waitpid(pid_, &status_, WNOHANG) == pid_) {
+        exited_ = true;
+        break;
+      }
+      if (std::chrono::steady_clock::now() > deadline) return false;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return true;
+  }
+  void signal(int sig) { kill(pid_, sig); }
+  pid_t pid() const { return pid_; }
+  int exit_code() const { return WIFEXITED(status_) ? WEXITSTATUS(status_) : -WTERMSIG(status_); }
+  std::string out() const { return slurp(out_); }
+  std::string err() const { return slurp(err_); }
+
+  static std::string slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream s;
+    s << in.rdbuf();
+    return s.str();
+  }
+
+ private:
+  std::string out_, err_;
+  pid_t pid_ = -1;
+  int status_ = 0;
+  bool exited_ = false;
+};
+
+// A fresh folder for one test, and a config file on a domain of its own (tests run in parallel).
+inline std::string make_test_dir(const std::string& name) {
+  const std::string dir = std::filesystem::temp_directory_path().string() + "/heli-test-" + name + "-" + std::to_string(getpid());
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir;
+}
+
+inline std::string write_file(const std::string& path, const std::string& text) {
+  std::ofstream(path) << text;
+  return path;
+}
+
+}  // namespace heli::test

@@ -1,0 +1,194 @@
+// End to end, in separate processes over real Fast DDS: `heli sim` flies the two-step test, a
+// bad config stops everything before any node starts, a set-point sent by hand is tracked, and a
+// killed controller brings the motors to 0 within the 200 ms command timeout.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "heli/monitor/csv_table.hpp"
+#include "process_support.hpp"
+
+namespace heli {
+namespace {
+
+using test::Process;
+
+std::string domain_config(const std::string& dir, int domain, const std::string& extra = "") {
+  return test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(domain) + "}\n" + extra);
+}
+
+// The value of `column` at the last row with stamp <= t.
+double at(const CsvTable& table, const std::string& column, double t) {
+  const auto& stamp = table.column("stamp");
+  const auto& values = table.column(column);
+  double v = NAN;
+  for (std::size_t i = 0; i < stamp.size() && stamp[i] <= t + 1e-9; ++i) v = values[i];
+  return v;
+}
+
+void expect_commands_within_limits(const CsvTable& commands) {
+  for (const char* u : {"vm_pitch", "vm_yaw"})
+    for (double v : commands.column(u)) {
+      EXPECT_GE(v, 0.0);
+      EXPECT_LE(v, 100.0);
+    }
+  for (const char* du : {"du_pitch", "du_yaw"})
+    for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-9);
+}
+
+// Children of `parent` whose first argument is `role` (the launcher's nodes).
+pid_t child_with_role(pid_t parent, const std::string& role) {
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream stat(entry.path() / "stat");
+    std::string pid, comm, state;
+    pid_t ppid = 0;
+    stat >> pid >> comm >> state >> ppid;
+    if (ppid != parent) continue;
+    std::string cmdline = Process::slurp(entry.path() / "cmdline");
+    const auto first_end = cmdline.find('\0');
+    if (first_end == std::string::npos) continue;
+    if (cmdline.compare(first_end + 1, role.size() + 1, role + std::string(1, '\0')) == 0) return std::stoi(name);
+  }
+  return -1;
+}
+
+TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
+  const std::string dir = test::make_test_dir("sim");
+  Process sim({"sim", "--config", domain_config(dir, 41), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_LT(std::abs(at(truth, "theta", 16.95) - 0.2), 0.005);
+  EXPECT_LT(std::abs(at(truth, "theta", 31.95)), 0.005);
+  EXPECT_LT(std::abs(at(truth, "psi", 46.95) - 0.3), 0.005);
+  EXPECT_LT(std::abs(at(truth, "psi", 60.0)), 0.005);
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  expect_commands_within_limits(commands);
+  for (const char* topic : {"measurement", "state_estimate", "actuator_command", "controller_status", "plant_truth"})
+    EXPECT_EQ(CsvTable::read(dir + "/run/" + topic + ".csv").rows(), 1201u) << topic << " lost samples";
+  for (double failsafe : truth.column("failsafe")) EXPECT_EQ(failsafe, 0.0);
+  // The step table, with MODEL.md's reference beside the run's figures.
+  EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
+  EXPECT_NE(sim.out().find("(2.15)"), std::string::npos);
+  EXPECT_NE(sim.out().find("recorded in " + dir + "/run"), std::string::npos);
+}
+
+TEST(EndToEnd, KalmanFilterFliesARealisticRigWithNoiseLagAndMismatch) {
+  const std::string dir = test::make_test_dir("kalman");
+  const std::string extra =
+      "estimator: {kind: kalman}\n"
+      "plant: {noise_std: 0.0005, motor_lag: 0.05, mismatch: {B_p: 0.12, J_eq_y: 0.05}}\n";
+  Process sim({"sim", "--config", domain_config(dir, 42, extra), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_LT(std::abs(at(truth, "theta", 16.95) - 0.2), 0.005);
+  EXPECT_LT(std::abs(at(truth, "psi", 46.95) - 0.3), 0.005);
+  expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+}
+
+TEST(EndToEnd, ABadConfigExitsNonZeroNamingTheKeyBeforeAnyNodeStarts) {
+  const std::string dir = test::make_test_dir("badconfig");
+  const std::string config = test::write_file(dir + "/bad.yaml", "mpc:\n  control_horizon: 60\n");
+  Process sim({"sim", "--config", config, "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(30));
+  EXPECT_EQ(sim.exit_code(), 2);
+  EXPECT_NE(sim.err().find("mpc.control_horizon = 60"), std::string::npos) << sim.err();
+  EXPECT_FALSE(std::filesystem::exists(dir + "/run")) << "a node started";
+
+  const std::string scenario = test::write_file(dir + "/bad_scenario.yaml", "duration: 10\nsetpoints:\n  - {t: 0, theta: 0.9, psi: 0}\n");
+  Process bad_scenario({"sim", "--scenario", scenario, "--record", dir + "/run"}, dir, "sim2");
+  ASSERT_TRUE(bad_scenario.wait(30));
+  EXPECT_EQ(bad_scenario.exit_code(), 2);
+  EXPECT_NE(bad_scenario.err().find("setpoints[0].theta = 0.9"), std::string::npos) << bad_scenario.err();
+
+  Process bad_flag({"sim", "--lockstep", "--realtime"}, dir, "sim3");
+  ASSERT_TRUE(bad_flag.wait(30));
+  EXPECT_NE(bad_flag.exit_code(), 0);
+  EXPECT_NE(bad_flag.err().find("excludes"), std::string::npos) << bad_flag.err();
+}
+
+TEST(EndToEnd, ASetpointSentByHandIsTrackedAndABadOneRejected) {
+  const std::string dir = test::make_test_dir("setpoint");
+  const std::string config = domain_config(dir, 43);
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 9\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+  std::this_thread::sleep_for(std::chrono::seconds(2));
+  Process bad({"setpoint", "--config", config, "--theta", "2.5", "--psi", "0"}, dir, "bad");
+  ASSERT_TRUE(bad.wait(10));
+  EXPECT_EQ(bad.exit_code(), 2);
+  EXPECT_NE(bad.err().find("theta"), std::string::npos) << bad.err();
+  Process good({"setpoint", "--config", config, "--theta", "0.1", "--psi", "-0.1"}, dir, "good");
+  ASSERT_TRUE(good.wait(10));
+  EXPECT_EQ(good.exit_code(), 0) << good.err();
+  ASSERT_TRUE(sim.wait(60));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_LT(std::abs(at(truth, "theta", 9.0) - 0.1), 0.01);  // 6 s after a 0.1 rad step
+  EXPECT_LT(std::abs(at(truth, "psi", 9.0) + 0.1), 0.01);
+}
+
+// The plant's watchdog alone: nodes started one by one (as on separate hosts), real time.
+TEST(EndToEnd, AKilledControllerBringsTheMotorsToZeroWithin200ms) {
+  const std::string dir = test::make_test_dir("kill");
+  const std::string config = domain_config(dir, 44);
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config}, dir, "controller");
+  Process plant({"plant", "--config", config, "--realtime", "--duration", "5", "--wait-for", "estimator,controller,recorder"},
+                dir, "plant");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  controller.signal(SIGKILL);
+  ASSERT_TRUE(plant.wait(30));
+  EXPECT_EQ(plant.exit_code(), 0) << plant.err();
+  EXPECT_NE(plant.err().find("motors off"), std::string::npos) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  recorder.signal(SIGTERM);
+  estimator.signal(SIGTERM);
+  ASSERT_TRUE(recorder.wait(10));
+
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  ASSERT_GT(commands.rows(), 20u) << "the loop never ran";
+  const double last_command = commands.column("stamp").back();
+  const auto& stamp = truth.column("stamp");
+  const auto& failsafe = truth.column("failsafe");
+  double off_at = NAN;
+  for (std::size_t i = 0; i < stamp.size(); ++i) {
+    if (failsafe[i] == 0) {
+      EXPECT_TRUE(std::isnan(off_at)) << "failsafe released at t = " << stamp[i];
+      continue;
+    }
+    if (std::isnan(off_at)) off_at = stamp[i];
+    EXPECT_EQ(truth.column("vm_pitch")[i], 0.0);
+    EXPECT_EQ(truth.column("vm_yaw")[i], 0.0);
+  }
+  ASSERT_FALSE(std::isnan(off_at)) << "the motors never went off";
+  EXPECT_GT(last_command, 2.0);
+  EXPECT_LE(off_at - last_command, 0.2 + 1e-9);
+  EXPECT_GT(at(truth, "vm_pitch", last_command), 10.0);  // it was flying until then
+  std::system("fastdds shm clean > /dev/null 2>&1");
+}
+
+TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
+  const std::string dir = test::make_test_dir("child");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 20\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 45), "--scenario", scenario, "--record", dir + "/run"},
+              dir, "sim");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  const pid_t controller = child_with_role(sim.pid(), "controller");
+  ASSERT_GT(controller, 0);
+  kill(controller, SIGKILL);
+  ASSERT_TRUE(sim.wait(30));
+  EXPECT_EQ(sim.exit_code(), 12);
+  EXPECT_NE(sim.err().find("the controller (pid " + std::to_string(controller) + ") was killed by signal 9"),
+            std::string::npos)
+      << sim.err();
+  EXPECT_EQ(child_with_role(sim.pid(), "plant"), -1);
+  std::system("fastdds shm clean > /dev/null 2>&1");
+}
+
+}  // namespace
+}  // namespace heli
