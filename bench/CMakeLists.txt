@@ -1,1 +1,5 @@
-
+# Benchmarks (numbers for the closing notes, not tests): build/bench/bench_mpc
+add_executable(bench_mpc bench_mpc.cpp)
+target_link_libraries(bench_mpc PRIVATE heli_qp_file benchmark::benchmark)
+target_compile_definitions(bench_mpc PRIVATE HELI_BENCH_QP_FILE="${CMAKE_BINARY_DIR}/tests/data/mpc_qps.txt")
+add_dependencies(bench_mpc heli_test_data)

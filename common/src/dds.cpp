@@ -3,6 +3,9 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+
+#include <cstdlib>
 
 namespace heli {
 namespace {
@@ -15,7 +18,7 @@ eprosima::fastrtps::Duration_t duration(double seconds) {
 // The parts of writer and reader QoS that must agree (topics.hpp says why).
 template <class Qos>
 void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options) {
-  //qos.data_sharing().off();
+  qos.data_sharing().off();
   qos.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
   qos.liveliness().lease_duration = duration(1.0);
@@ -40,6 +43,13 @@ Participant::Participant(int domain, const std::string& name) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   fdds::DomainParticipantQos qos = factory->get_default_participant_qos();  // honours XML profiles
   qos.name("heli_" + name);
+  // UDPv4 alone unless an XML profile says otherwise: on these machines loopback UDP beat the
+  // shared-memory transport in the lockstep chain (3600 vs 2200 steps/s), and it is what a
+  // controller on another host needs anyway.
+  if (std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE") == nullptr) {
+    qos.transport().use_builtin_transports = false;
+    qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
+  }
   participant_ = factory->create_participant(domain, qos);
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));

@@ -47,16 +47,17 @@ class PlantNode {
                                                 std::to_string(Ts) + " s");
     start_wall_ = wall_seconds();
     MotorSignals applied_over_last = motors_.applied();
-    for (int k = 0; k <= samples && !stop_requested(); ++k) {
+    int flown = 0;
+    for (int k = 0; k <= samples && !stop_requested(); ++k, ++flown) {
       const double t = k * Ts;
       const RigState x = rig_.state();
       publish_measurement(k, t, x, applied_over_last);
       const double latency = await_command(k);
-      check_failsafe(k, t);
+      check_failsafe(t);
       publish_truth(k, t, x, latency);
       applied_over_last = advance_one_sample();
     }
-    finish(samples);
+    finish(flown, flown == samples + 1);
     return 0;
   }
 
@@ -124,7 +125,7 @@ class PlantNode {
   }
 
   // Motors off, latched, once no command has arrived for command_timeout of rig time.
-  void check_failsafe(int k, double t) {
+  void check_failsafe(double t) {
     if (failsafe_) return;
     const double last = last_command_sample_ < 0 ? 0.0 : last_command_sample_ * config_.mpc.Ts;
     const double silence = t - last;
@@ -134,7 +135,6 @@ class PlantNode {
     lifecycle_.set(NodeStateValue::failsafe, "no command for " + std::to_string(int(std::lround(silence * 1000))) +
                                                  " ms (limit " + std::to_string(int(std::lround(config_.command_timeout * 1000))) +
                                                  " ms) at t = " + std::to_string(t) + " s: motors off");
-    (void)k;
   }
 
   void publish_truth(int k, double t, const RigState& x, double latency) {
@@ -168,13 +168,13 @@ class PlantNode {
     return mean;
   }
 
-  void finish(int samples) {
+  void finish(int samples, bool complete) {
     const double flown = wall_seconds() - start_wall_;
     truth_writer_.wait_acknowledged(2.0);
     measurement_writer_.wait_acknowledged(2.0);
     char rate[64];
-    std::snprintf(rate, sizeof rate, " in %.3f s (%.0f samples/s)", flown, (samples + 1) / flown);
-    std::string detail = "flew " + std::to_string(samples + 1) + " samples" + rate;
+    std::snprintf(rate, sizeof rate, " in %.3f s (%.0f samples/s)", flown, samples / flown);
+    std::string detail = (complete ? "flew " : "stopped after ") + std::to_string(samples) + " samples" + rate;
     if (!latencies_.empty()) {
       std::sort(latencies_.begin(), latencies_.end());
       const auto at = [&](double q) { return latencies_[std::size_t(q * (latencies_.size() - 1))] * 1e6; };

@@ -154,8 +154,8 @@ class IncrementalMpc {
   // The QP of the last step, exposed for tests and the QP tool (rebuilt, never copied per step).
   void form_qp(const IncrementalState& xi, const Output& ysp, const Input& u_prev) {
     const int m = tuning_.control_horizon;
-    f_.noalias() = Fx_ * xi;
-    f_.noalias() += Fsp_ * ysp;
+    f_.noalias() = Fx_.lazyProduct(xi);
+    f_.noalias() += Fsp_.lazyProduct(ysp);
     for (int j = 0; j < m; ++j)
       for (int i = 0; i < kInputs; ++i) {
         lbA_(kInputs * j + i) = u_min_(i) - u_prev(i);

@@ -14,6 +14,8 @@
 // cold from the unconstrained minimum.
 //
 // Fixed maximum sizes, no heap after construction, no exceptions, no I/O: the firmware builds it.
+// Products are coefficient-based (lazyProduct): faster than Eigen's blocked kernels at this size,
+// and they never reach the general matrix product, which references malloc.
 #pragma once
 
 #include <Eigen/Dense>
@@ -71,6 +73,7 @@ class DualActiveSetQp {
     A_ = A;
     J0_ = Matrix::Identity(n_, n_);
     L.transpose().template triangularView<Eigen::Upper>().solveInPlace(J0_);  // J0 = L^-T
+    H_inverse_ = J0_.lazyProduct(J0_.transpose());
     settings_ = settings;
     for (bool& flag : is_active_) flag = false;
     J_.resize(n_, n_);
@@ -79,7 +82,6 @@ class DualActiveSetQp {
     d_.resize(n_);
     z_.resize(n_);
     r_.resize(n_);
-    normal_.resize(n_);
     Ax_.resize(rows_);
     active_count_ = 0;
     previous_count_ = 0;
@@ -103,6 +105,7 @@ class DualActiveSetQp {
       if (lb(i) > ub(i)) return finish(QpStatus::infeasible);
     for (int i = 0; i < rows_; ++i)
       if (lbA(i) > ubA(i)) return finish(QpStatus::infeasible);
+    load_bounds();
     if (!warm_start()) cold_start();
     return finish(iterate());
   }
@@ -110,7 +113,7 @@ class DualActiveSetQp {
   QpStatus status() const { return status_; }
   const Vector& x() const { return x_; }
   int iterations() const { return iterations_; }
-  Scalar objective() const { return Scalar(0.5) * x_.dot(H_ * x_) + f_.dot(x_); }
+  Scalar objective() const { return Scalar(0.5) * x_.dot(H_.lazyProduct(x_)) + f_.dot(x_); }
   int variables() const { return n_; }
   int rows() const { return rows_; }
 
@@ -122,7 +125,7 @@ class DualActiveSetQp {
 
   // Largest violation of stationarity H x + f - sum(u_k n_k), for checking a solution.
   Scalar stationarity_residual() const {
-    Vector g = H_ * x_ + f_;
+    Vector g = H_.lazyProduct(x_) + f_;
     for (int k = 0; k < active_count_; ++k) {
       const int c = active_[k];
       const Scalar sign = (c & 1) ? Scalar(-1) : Scalar(1);
@@ -136,16 +139,11 @@ class DualActiveSetQp {
   }
 
  private:
-  // n_c' x >= b_c is constraint c written as a lower bound.
-  void load_normal(int c) {
+  // n_c' x >= b_c is constraint c written as a lower bound; n_c' v for a vector v.
+  Scalar normal_dot(int c, const Vector& v) const {
     const int i = c >> 1;
-    const Scalar sign = (c & 1) ? Scalar(-1) : Scalar(1);
-    if (i < n_) {
-      normal_.setZero();
-      normal_(i) = sign;
-    } else {
-      normal_ = sign * A_.row(i - n_).transpose();
-    }
+    const Scalar value = i < n_ ? v(i) : A_.row(i - n_).dot(v);
+    return (c & 1) ? -value : value;
   }
   Scalar bound_of(int c) const {
     const int i = c >> 1;
@@ -156,20 +154,26 @@ class DualActiveSetQp {
   Scalar slack(int c) const {
     const int i = c >> 1;
     const Scalar value = i < n_ ? x_(i) : Ax_(i - n_);
-    return ((c & 1) ? -value : value) - bound_of(c);
+    return ((c & 1) ? -value : value) - bound_[c];
   }
-  Scalar tolerance_of(int c) const {
-    return Scalar(settings_.feasibility_tolerance) * std::fmax(Scalar(1), std::fabs(bound_of(c)));
+  // Bounds in lower form and their tolerances, once per solve.
+  void load_bounds() {
+    for (int c = 0; c < 2 * (n_ + rows_); ++c) {
+      bound_[c] = bound_of(c);
+      tolerance_[c] = Scalar(settings_.feasibility_tolerance) * std::max(Scalar(1), std::abs(bound_[c]));
+    }
   }
   void update_row_products() {
-    if (rows_ > 0) Ax_.noalias() = A_ * x_;
+    if (rows_ > 0) Ax_.noalias() = A_.lazyProduct(x_);
   }
 
+  // The unconstrained minimum -H^-1 f with no active constraint. J is reset to J0 lazily: an
+  // unconstrained solve, the common case in closed loop, never touches it.
   void cold_start() {
-    J_ = J0_;
     for (int k = 0; k < active_count_; ++k) is_active_[active_[k]] = false;
     active_count_ = 0;
-    x_.noalias() = -(J0_ * (J0_.transpose() * f_));  // unconstrained minimum -H^-1 f
+    j_is_reset_ = false;
+    x_.noalias() = -H_inverse_.lazyProduct(f_);
     update_row_products();
   }
 
@@ -180,9 +184,8 @@ class DualActiveSetQp {
     cold_start();
     for (int k = 0; k < previous_count_; ++k) {
       const int c = previous_[k];
-      load_normal(c);
-      step_directions();
-      const Scalar curvature = z_.dot(normal_);
+      step_directions(c);
+      const Scalar curvature = normal_dot(c, z_);
       if (!(std::fabs(curvature) > kDependencyTolerance)) return false;
       const Scalar t = -slack(c) / curvature;
       x_ += t * z_;
@@ -190,18 +193,27 @@ class DualActiveSetQp {
       update_row_products();
       if (!add_constraint(c)) return false;
       u_[active_count_ - 1] = t;
+      // A negative multiplier rarely turns positive again: give up early, a cold start is cheap.
+      for (int j = 0; j < active_count_; ++j)
+        if (u_[j] < Scalar(0)) return false;
     }
-    for (int k = 0; k < active_count_; ++k)
-      if (u_[k] < Scalar(0)) return false;
     return true;
   }
 
-  // d = J' n; z = J2 d2 (primal step in the null space of the active normals);
-  // r = R^-1 d1 (change of the active multipliers).
-  void step_directions() {
-    const int q = active_count_;
-    d_.noalias() = J_.transpose() * normal_;
-    z_.noalias() = J_.rightCols(n_ - q) * d_.tail(n_ - q);
+  // d = J' n_c; z = J2 d2 (primal step in the null space of the active normals);
+  // r = R^-1 d1 (change of the active multipliers). A bound's normal is +-e_i: d is a row of J.
+  void step_directions(int c) {
+    if (!j_is_reset_) {
+      J_ = J0_;
+      j_is_reset_ = true;
+    }
+    const int q = active_count_, i = c >> 1;
+    const Scalar sign = (c & 1) ? Scalar(-1) : Scalar(1);
+    if (i < n_)
+      d_ = sign * J_.row(i).transpose();
+    else
+      d_.noalias() = sign * J_.transpose().lazyProduct(A_.row(i - n_).transpose());
+    z_.noalias() = J_.rightCols(n_ - q).lazyProduct(d_.tail(n_ - q));
     if (q == 0) return;
     r_.head(q) = R_.topLeftCorner(q, q).template triangularView<Eigen::Upper>().solve(d_.head(q));
   }
@@ -213,20 +225,19 @@ class DualActiveSetQp {
       Scalar worst = Scalar(0);
       for (int c = 0; c < 2 * (n_ + rows_); ++c) {
         const Scalar s = slack(c);
-        if (is_active_[c] || s >= -tolerance_of(c)) continue;
-        const Scalar scaled = s / tolerance_of(c);
+        if (s >= -tolerance_[c] || is_active_[c]) continue;
+        const Scalar scaled = s / tolerance_[c];
         if (scaled < worst) {
           worst = scaled;
           p = c;
         }
       }
       if (p < 0) return QpStatus::optimal;
-      load_normal(p);
       Scalar u_plus = 0;
       // Step 2: move until p is satisfied, dropping constraints that block the dual step.
       for (;;) {
         if (++iterations_ > settings_.max_iterations) return QpStatus::iteration_limit;
-        step_directions();
+        step_directions(p);
         const int q = active_count_;
         int blocking = -1;
         Scalar t_dual = kInfinity;
@@ -237,7 +248,7 @@ class DualActiveSetQp {
           }
         }
         const bool has_primal_step = z_.cwiseAbs().maxCoeff() > kDependencyTolerance;
-        const Scalar t_primal = has_primal_step ? -slack(p) / z_.dot(normal_) : kInfinity;
+        const Scalar t_primal = has_primal_step ? -slack(p) / normal_dot(p, z_) : kInfinity;
         const Scalar t = std::fmin(t_dual, t_primal);
         if (t == kInfinity) return QpStatus::infeasible;
         for (int j = 0; j < q; ++j) u_[j] -= t * r_(j);
@@ -330,9 +341,11 @@ class DualActiveSetQp {
   bool configured_ = false;
   int n_ = 0, rows_ = 0;
   QpSettings settings_;
-  Matrix H_, J0_, J_, R_;
+  Matrix H_, H_inverse_, J0_, J_, R_;
+  bool j_is_reset_ = false;  // J_ == J0_ (J0 is copied only once a constraint is involved)
+  Scalar bound_[kMaxConstraints] = {}, tolerance_[kMaxConstraints] = {};
   RowMatrix A_;
-  Vector x_, d_, z_, r_, normal_, f_, lb_, ub_;
+  Vector x_, d_, z_, r_, f_, lb_, ub_;
   RowVector Ax_, lbA_, ubA_;
   bool is_active_[kMaxConstraints] = {};
   int active_[MaxVars] = {};
