@@ -9,6 +9,7 @@
 #include <ctime>
 #include <filesystem>
 #include <fstream>
+#include <cstdio>
 #include <iostream>
 #include <thread>
 #include <vector>
@@ -167,8 +168,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return 10 + int(&c - children.data());
   }
   const RunSummary summary = summarize_run(dir, scenario);
-  std::cout << "\n" << summary.samples << " samples in " << flown << " s wall ("
-            << summary.samples / flown << " samples/s, start-up included)";
+  std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
   print_run_summary(std::cout, summary, dir);
   return 0;
 }

@@ -87,9 +87,10 @@ class MonitorNode {
   MonitorNode(const Config& config, const MonitorOptions& options)
       : config_(config),
         options_(options),
-        log_(node_logger("recorder")),
-        dds_(config.domain, options.record_dir.empty() ? "monitor" : "recorder"),
-        lifecycle_(dds_, options.record_dir.empty() ? "monitor" : "recorder", log_),
+        name_(options.record_dir.empty() ? "monitor" : "recorder"),
+        log_(node_logger(name_)),
+        dds_(config.domain, name_),
+        lifecycle_(dds_, name_, log_),
         peers_(dds_) {
     if (!options.record_dir.empty()) std::filesystem::create_directories(options.record_dir);
     channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(dds_, waiter_, options.record_dir));
@@ -163,6 +164,7 @@ class MonitorNode {
 
   const Config& config_;
   MonitorOptions options_;
+  std::string name_;
   std::shared_ptr<spdlog::logger> log_;
   Participant dds_;
   NodeLifecycle lifecycle_;
