@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "heli/controller/qp_file.hpp"
 #include "heli/monitor/csv_table.hpp"
 #include "process_support.hpp"
 
@@ -188,6 +189,55 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
       << sim.err();
   EXPECT_EQ(child_with_role(sim.pid(), "plant"), -1);
   std::system("fastdds shm clean > /dev/null 2>&1");
+}
+
+TEST(EndToEnd, CtrlCStopsEveryNode) {
+  const std::string dir = test::make_test_dir("sigint");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 46), "--scenario", scenario, "--record", dir + "/run"},
+              dir, "sim");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  std::vector<pid_t> nodes;
+  for (const char* role : {"plant", "estimator", "controller", "scenario", "monitor"}) nodes.push_back(child_with_role(sim.pid(), role));
+  for (pid_t p : nodes) ASSERT_GT(p, 0);
+  sim.signal(SIGINT);
+  ASSERT_TRUE(sim.wait(15));
+  EXPECT_EQ(sim.exit_code(), 130) << sim.err();
+  for (pid_t p : nodes) EXPECT_NE(kill(p, 0), 0) << "node " << p << " still running";
+}
+
+TEST(EndToEnd, TheQpToolSolvesTheSharedFileAndWritesOneLinePerQp) {
+  const std::string dir = test::make_test_dir("qp");
+  Process qp({"qp", HELI_TEST_DATA_DIR "/mpc_qps.txt", "--out", dir + "/solutions.txt"}, dir, "qp");
+  ASSERT_TRUE(qp.wait(60));
+  ASSERT_EQ(qp.exit_code(), 0) << qp.err();
+  EXPECT_NE(qp.out().find("801 QPs: solve time median"), std::string::npos) << qp.out();
+  const auto qps = read_qp_file(HELI_TEST_DATA_DIR "/mpc_qps.txt");
+  std::ifstream solutions(dir + "/solutions.txt");
+  std::string line;
+  std::size_t n = 0;
+  for (; std::getline(solutions, line); ++n) {
+    std::istringstream fields(line);
+    int index = -1;
+    fields >> index;
+    ASSERT_EQ(index, qps[n].index);
+    for (int i = 0; i < qps[n].x.size(); ++i) {
+      double v = NAN;
+      fields >> v;
+      EXPECT_NEAR(v, qps[n].x(i), 1e-9) << "qp " << index;
+    }
+  }
+  EXPECT_EQ(n, qps.size());
+
+  Process missing({"qp", dir + "/none.txt"}, dir, "missing");
+  ASSERT_TRUE(missing.wait(10));
+  EXPECT_NE(missing.exit_code(), 0);
+  EXPECT_NE(missing.err().find("none.txt"), std::string::npos) << missing.err();
+  const std::string broken = test::write_file(dir + "/broken.txt", "heli_qp_v1 nv 10 nc 10 count 1\nqp 0 x\nxi 1 2\n");
+  Process bad({"qp", broken}, dir, "bad");
+  ASSERT_TRUE(bad.wait(10));
+  EXPECT_NE(bad.exit_code(), 0);
+  EXPECT_NE(bad.err().find("broken.txt:3"), std::string::npos) << bad.err();
 }
 
 }  // namespace

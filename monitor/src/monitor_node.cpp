@@ -30,9 +30,7 @@ class Channel {
 template <class T>
 class TypedChannel : public Channel {
  public:
-  TypedChannel(Participant& dds, Waiter& waiter, const std::string& record_dir)
-      : reader_(dds.reader<T>(ReaderHistory::all)) {
-    reader_.notify(waiter);
+  TypedChannel(Participant& dds, const std::string& record_dir) : reader_(dds.reader<T>(ReaderHistory::all)) {
     if (record_dir.empty()) return;
     std::string file = topics::Traits<T>::name;
     file = file.substr(file.find('/') + 1) + ".csv";
@@ -93,20 +91,22 @@ class MonitorNode {
         lifecycle_(dds_, name_, log_),
         peers_(dds_) {
     if (!options.record_dir.empty()) std::filesystem::create_directories(options.record_dir);
-    channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(dds_, waiter_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::StateEstimate>>(dds_, waiter_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(dds_, waiter_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, waiter_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(dds_, waiter_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(dds_, waiter_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::StateEstimate>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(dds_, options.record_dir));
   }
 
   int run() {
     if (options_.wait_for_writers && !wait_for_writers()) return stop_requested() ? 0 : 1;
     lifecycle_.set(NodeStateValue::ready, options_.record_dir.empty() ? "watching" : "recording to " + options_.record_dir);
     double next_report = wall_seconds() + options_.period, last_data = wall_seconds();
+    // Polled in batches, not woken per sample: the readers keep every sample, and a wake-up per
+    // sample would take CPU from the loop being watched.
     while (!stop_requested()) {
-      waiter_.wait(0.05);
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
       if (poll_all() > 0) last_data = wall_seconds();
       if (options_.live && wall_seconds() >= next_report) {
         report();
@@ -169,7 +169,6 @@ class MonitorNode {
   Participant dds_;
   NodeLifecycle lifecycle_;
   PeerStates peers_;
-  Waiter waiter_;
   std::vector<std::unique_ptr<Channel>> channels_;
 };
 
