@@ -9,6 +9,8 @@ packages=(
   libeigen3-dev libbullet-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
+  clang-14 libclang-rt-14-dev
 )
 
 missing=()

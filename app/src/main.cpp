@@ -7,6 +7,8 @@
 #include "heli/common/node.hpp"
 #include "heli/controller/controller_node.hpp"
 #include "heli/estimator/estimator_node.hpp"
+#include "heli/firmware/virtual_board.hpp"
+#include "heli/gateway/gateway.hpp"
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
 #include "qp_tool.hpp"
@@ -66,6 +68,14 @@ int main(int argc, char** argv) {
   auto* realtime = sim->add_flag("--realtime", "run on the wall clock, as on the rig");
   lockstep->excludes(realtime);
   sim->add_option("--record", sim_options.record_dir, "run folder for the CSV recording (default heli-runs/<date-time>)");
+  std::string rig = "sim", sim_mode = "host";
+  sim->add_option("--rig", rig, "sim: the Bullet plant; virtual: the firmware on a virtual board behind a pty; board: the real board")
+      ->check(CLI::IsMember({"sim", "virtual", "board"}));
+  sim->add_option("--port", sim_options.port, "serial device of the board (--rig board)");
+  sim->add_option("--baud", sim_options.baud, "baud rate of the board's UART");
+  sim->add_option("--mode", sim_mode, "host: estimator and MPC on the host; onboard: on the board (the paper's mode)")
+      ->check(CLI::IsMember({"host", "onboard"}));
+  sim->add_option("--speed", sim_options.speed, "virtual board: board time per wall time")->check(CLI::Range(0.1, 20.0));
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
@@ -104,7 +114,27 @@ int main(int argc, char** argv) {
   monitor->add_option("--record", monitor_options.record_dir, "write one CSV per topic into this folder");
   monitor->add_flag("--quiet", quiet, "do not print the live table");
   monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
-  monitor->add_flag("--wait-for-writers", monitor_options.wait_for_writers, "be ready only once every data topic has a writer");
+  std::string wait_topics;
+  monitor->add_option("--wait-for-topics", wait_topics, "comma-separated topics (without heli/) that must have a writer before it is ready");
+
+  auto* board_sim = app.add_subcommand("board-sim", "the firmware on a virtual board: nonlinear plant, UART on a pseudo-terminal");
+  heli::BoardSimOptions board_options;
+  add_common(board_sim, common);
+  board_sim->add_option("--link", board_options.link, "keep a symlink to the pty here (stable when the UART is re-plugged)");
+  board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(CLI::Range(0.1, 20.0));
+  board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(CLI::NonNegativeNumber);
+
+  auto* gateway = app.add_subcommand("gateway", "map the board's serial protocol to the heli topics");
+  heli::GatewayOptions gateway_options;
+  std::string gateway_mode = "host", gateway_wait = "estimator,controller";
+  add_common(gateway, common);
+  gateway->add_option("--port", gateway_options.port, "serial device, e.g. /dev/ttyACM0")->required();
+  gateway->add_option("--baud", gateway_options.baud, "baud rate");
+  gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
+      ->check(CLI::IsMember({"host", "onboard"}));
+  gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
+      ->check(CLI::NonNegativeNumber);
+  gateway->add_option("--wait-for", gateway_wait, "comma-separated nodes that must be ready before the board is armed");
 
   auto* qp = app.add_subcommand("qp", "solve every QP of a heli_qp_v1 file and compare with its optima");
   std::string qp_file, qp_out;
@@ -125,6 +155,16 @@ int main(int argc, char** argv) {
     if (*sim) {
       sim_options.config_path = common.config_path;
       sim_options.lockstep = !*realtime;
+      sim_options.rig = rig == "sim" ? heli::Rig::sim : rig == "virtual" ? heli::Rig::virtual_board : heli::Rig::board;
+      sim_options.onboard_mpc = sim_mode == "onboard";
+      if (sim_options.rig == heli::Rig::board && sim_options.port.empty()) {
+        std::cerr << "heli: sim --rig board needs --port DEVICE\n";
+        return 2;
+      }
+      if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
+        std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
+        return 2;
+      }
       return heli::run_sim(sim_options, c, scenario_of(scenario_path, c));
     }
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
@@ -138,8 +178,15 @@ int main(int argc, char** argv) {
     if (*estimator) return heli::run_estimator_node(c, {});
     if (*controller) return heli::run_controller_node(c, controller_options);
     if (*scenario) return heli::run_scenario_source(c, scenario_of(scenario_path, c));
+    if (*board_sim) return heli::run_board_sim(c, board_options);
+    if (*gateway) {
+      gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
+      gateway_options.wait_for = split(gateway_wait);
+      return heli::run_gateway(c, gateway_options);
+    }
     if (*monitor) {
       monitor_options.live = !quiet;
+      monitor_options.wait_for_topics = split(wait_topics);
       return heli::run_monitor_node(c, monitor_options);
     }
   } catch (const heli::ConfigError& e) {

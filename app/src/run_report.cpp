@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 
 #include "heli/monitor/csv_table.hpp"
 
@@ -39,12 +40,16 @@ const Reference* reference_for(const StepWindow& w) {
 
 }  // namespace
 
+// A board run has no ground truth and, with the MPC on the board, no host commands: the
+// figures then come from the measurements and the board's telemetry.
 RunSummary summarize_run(const std::string& dir, const Scenario& scenario) {
-  const CsvTable truth = CsvTable::read(dir + "/plant_truth.csv");
-  const CsvTable command = CsvTable::read(dir + "/actuator_command.csv");
-  const CsvTable status = CsvTable::read(dir + "/controller_status.csv");
+  const auto exists = [&](const char* name) { return std::filesystem::exists(dir + "/" + name); };
+  const CsvTable outputs = CsvTable::read(dir + (exists("plant_truth.csv") ? "/plant_truth.csv" : "/measurement.csv"));
+  const bool host_commands = exists("actuator_command.csv");
+  const CsvTable commands = CsvTable::read(dir + (host_commands ? "/actuator_command.csv" : "/board_telemetry.csv"));
+  const CsvTable status = CsvTable::read(dir + (host_commands ? "/controller_status.csv" : "/board_telemetry.csv"));
   RunSummary s;
-  s.samples = truth.rows();
+  s.samples = outputs.rows();
 
   std::vector<std::pair<double, double>> theta_sp, psi_sp;
   std::vector<double> changes;
@@ -53,30 +58,34 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario) {
     psi_sp.emplace_back(step.t, step.psi);
     changes.push_back(step.t);
   }
-  const auto& t = truth.column("stamp");
+  const auto& t = outputs.column("stamp");
   for (const auto& w : step_windows("theta", theta_sp, changes, scenario.duration))
-    s.steps.push_back(step_metrics(w, t, truth.column("theta")));
+    s.steps.push_back(step_metrics(w, t, outputs.column("theta")));
   for (const auto& w : step_windows("psi", psi_sp, changes, scenario.duration))
-    s.steps.push_back(step_metrics(w, t, truth.column("psi")));
+    s.steps.push_back(step_metrics(w, t, outputs.column("psi")));
   std::sort(s.steps.begin(), s.steps.end(), [](const StepMetrics& a, const StepMetrics& b) { return a.step.t_start < b.step.t_start; });
 
   const char* u_names[2] = {"vm_pitch", "vm_yaw"};
   const char* du_names[2] = {"du_pitch", "du_yaw"};
   for (int i = 0; i < 2; ++i) {
-    const auto& u = command.column(u_names[i]);
-    const auto& du = command.column(du_names[i]);
+    const auto& u = commands.column(u_names[i]);
+    const auto& du = commands.column(du_names[i]);
     if (u.empty()) continue;
     s.min_u[i] = *std::min_element(u.begin(), u.end());
     s.max_u[i] = *std::max_element(u.begin(), u.end());
     for (double d : du) s.max_du = std::max(s.max_du, std::abs(d));
   }
-  for (double h : command.column("held")) s.held += h != 0;
-  for (double f : truth.column("failsafe")) s.failsafe_samples += f != 0;
+  if (host_commands)
+    for (double h : commands.column("held")) s.held += h != 0;
+  if (exists("plant_truth.csv"))
+    for (double f : outputs.column("failsafe")) s.failsafe_samples += f != 0;
   s.solve_time = percentiles(status.column("solve_time"));
-  std::vector<double> latency;
-  for (double l : truth.column("command_latency"))
-    if (l >= 0) latency.push_back(l);
-  s.command_latency = percentiles(latency);
+  if (exists("plant_truth.csv")) {
+    std::vector<double> latency;
+    for (double l : outputs.column("command_latency"))
+      if (l >= 0) latency.push_back(l);
+    s.command_latency = percentiles(latency);
+  }
   return s;
 }
 

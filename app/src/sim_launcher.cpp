@@ -23,6 +23,7 @@ namespace {
 struct Child {
   std::string name;
   std::vector<std::string> args;
+  int failure_code = 1;  // the launcher's exit code when this node fails
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
@@ -122,27 +123,46 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     head.insert(head.end(), tail.begin(), tail.end());
     return head;
   };
-  std::vector<Child> children = {
-      {"plant", with({"plant"}, {options.lockstep ? "--lockstep" : "--realtime", "--duration", std::to_string(scenario.duration),
-                                 "--wait-for", "estimator,controller,setpoints,recorder"})},
-      {"estimator", with({"estimator"}, {})},
-      {"controller", with({"controller"}, {"--wait-setpoints"})},
-      {"setpoints", with({"scenario"}, {"--scenario", scenario_file})},
-      {"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-writers", "--quiet"})},
-  };
+  const bool on_board = options.rig != Rig::sim;
+  const bool host_loop = !on_board || !options.onboard_mpc;  // estimator and controller on the host
+  const std::string duration = std::to_string(scenario.duration);
+  std::string peers = host_loop ? "estimator,controller,setpoints,recorder" : "setpoints,recorder";
+  std::string topics = on_board ? (host_loop ? "measurement,state_estimate,actuator_command,controller_status,link_status"
+                                             : "measurement,board_telemetry,link_status")
+                                : "measurement,state_estimate,actuator_command,controller_status,plant_truth";
+  std::vector<Child> children;
+  if (!on_board) {
+    children.push_back({"plant", with({"plant"}, {options.lockstep ? "--lockstep" : "--realtime", "--duration", duration, "--wait-for", peers}), 10});
+  } else {
+    const std::string port = options.rig == Rig::virtual_board ? dir + "/board.pty" : options.port;
+    if (options.rig == Rig::virtual_board)
+      children.push_back({"board", with({"board-sim"}, {"--link", port, "--speed", std::to_string(options.speed)}), 15});
+    children.push_back({"gateway", with({"gateway"}, {"--port", port, "--baud", std::to_string(options.baud), "--mode",
+                                                      options.onboard_mpc ? "onboard" : "host", "--duration", duration,
+                                                      "--wait-for", peers}),
+                        10});
+  }
+  if (host_loop) {
+    children.push_back({"estimator", with({"estimator"}, {}), 11});
+    children.push_back({"controller", with({"controller"}, {"--wait-setpoints"}), 12});
+  }
+  children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
+  children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});
   const std::string exe = self_executable();
   install_stop_handlers();
-  log->info("{} run of {} s, recording to {}", options.lockstep ? "lockstep" : "real-time", scenario.duration, dir);
+  const char* kind = on_board ? (options.rig == Rig::board ? "board" : "virtual-board") : options.lockstep ? "lockstep" : "real-time";
+  log->info("{} run of {} s ({}), recording to {}", kind, scenario.duration,
+            host_loop ? "MPC on the host" : "MPC on the board", dir);
   const double started = wall_seconds();
   for (Child& c : children) c.pid = spawn(exe, c.args);
 
-  Child& plant = children[0];
-  Child& recorder = children[4];
+  Child& driver = children[on_board && options.rig == Rig::virtual_board ? 1 : 0];  // plant or gateway
+  Child& recorder = children.back();
   while (!stop_requested()) {
     Child* done = reap(children);
-    if (done == &plant && succeeded(plant)) break;
+    if (done == &driver && succeeded(driver)) break;
     if (done != nullptr) {
-      const int code = 10 + int(done - children.data());
+      const int code = done->failure_code;
       log->error("the {} (pid {}) {}: stopping the others", done->name, done->pid, describe_exit(done->status));
       stop(children, {}, 5.0);
       return code;
@@ -155,7 +175,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return 130;
   }
   const double flown = wall_seconds() - started;
-  stop(children, {"estimator", "controller", "setpoints"}, 5.0);
+  stop(children, {"estimator", "controller", "setpoints", "board"}, 5.0);
   const double deadline = wall_seconds() + 10;  // the recorder leaves by itself once the topics are quiet
   while (!recorder.exited && wall_seconds() < deadline) {
     reap(children);
@@ -165,7 +185,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   for (const Child& c : children) {
     if (succeeded(c)) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));
-    return 10 + int(&c - children.data());
+    return c.failure_code;
   }
   const RunSummary summary = summarize_run(dir, scenario);
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);

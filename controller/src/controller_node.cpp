@@ -155,8 +155,8 @@ class ControllerNode {
     if (lifecycle_.state() != NodeStateValue::running) return;
     const double silence = wall_seconds() - last_estimate_wall_;
     if (silence <= config_.estimate_timeout) return;
-    if (peers_.reached("plant", NodeStateValue::finished))
-      lifecycle_.set(NodeStateValue::finished, "the plant finished its run");
+    if (peers_.run_finished())
+      lifecycle_.set(NodeStateValue::finished, "the run is over");
     else
       lifecycle_.set(NodeStateValue::failsafe,
                      "no estimate for " + std::to_string(int(silence * 1000)) + " ms: stopped commanding");

@@ -113,8 +113,8 @@ class EstimatorNode {
     if (lifecycle_.state() != NodeStateValue::running) return;
     const double silence = wall_seconds() - last_measurement_wall_;
     if (silence <= config_.estimate_timeout) return;
-    if (peers_.reached("plant", NodeStateValue::finished))
-      lifecycle_.set(NodeStateValue::finished, "the plant finished its run");
+    if (peers_.run_finished())
+      lifecycle_.set(NodeStateValue::finished, "the run is over");
     else
       lifecycle_.set(NodeStateValue::failsafe,
                      "no measurement for " + std::to_string(int(silence * 1000)) + " ms: no estimates");

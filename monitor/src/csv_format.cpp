@@ -68,6 +68,22 @@ void write_csv_row(std::ostream& o, const msg::PlantTruth& m) {
          << m.failsafe() << m.command_latency();
 }
 
+void write_csv_header(std::ostream& o, const msg::BoardTelemetry&) {
+  o << "k,stamp,theta,psi,theta_dot,psi_dot,vm_pitch,vm_yaw,du_pitch,du_yaw,qp_status,iterations,solve_time\n";
+}
+void write_csv_row(std::ostream& o, const msg::BoardTelemetry& m) {
+  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.vm_pitch() << m.vm_yaw()
+         << m.du_pitch() << m.du_yaw() << m.qp_status() << m.iterations() << m.solve_time();
+}
+
+void write_csv_header(std::ostream& o, const msg::LinkStatus&) {
+  o << "connected,board_state,board_mode,board_fault,frames_ok,frames_bad,sequence_gaps,board_frames_bad,reconnects\n";
+}
+void write_csv_row(std::ostream& o, const msg::LinkStatus& m) {
+  Row(o) << m.connected() << m.board_state() << m.board_mode() << m.board_fault() << m.frames_ok() << m.frames_bad()
+         << m.sequence_gaps() << m.board_frames_bad() << m.reconnects();
+}
+
 void write_csv_header(std::ostream& o, const msg::SetPoint&) { o << "stamp,theta,psi,index,count\n"; }
 void write_csv_row(std::ostream& o, const msg::SetPoint& m) {
   Row(o) << m.stamp() << m.theta() << m.psi() << m.index() << m.count();

@@ -33,11 +33,7 @@ class TypedChannel : public Channel {
   TypedChannel(Participant& dds, const std::string& record_dir) : reader_(dds.reader<T>(ReaderHistory::all)) {
     if (record_dir.empty()) return;
     std::string file = topics::Traits<T>::name;
-    file = file.substr(file.find('/') + 1) + ".csv";
-    const std::string path = record_dir + "/" + file;
-    csv_.open(path);
-    if (!csv_) throw std::runtime_error("cannot write " + path);
-    write_csv_header(csv_, T{});
+    path_ = record_dir + "/" + file.substr(file.find('/') + 1) + ".csv";
   }
 
   int poll() override {
@@ -45,7 +41,7 @@ class TypedChannel : public Channel {
     while (reader_.take(sample_)) {
       ++n;
       has_sample_ = true;
-      if (csv_.is_open()) write_csv_row(csv_, sample_);
+      if (!path_.empty()) record(sample_);
     }
     total += n;
     return n;
@@ -54,6 +50,16 @@ class TypedChannel : public Channel {
   const char* name() const override { return topics::Traits<T>::name; }
   void flush() override {
     if (csv_.is_open()) csv_.flush();
+  }
+
+  // The file appears with the topic's first sample: a run folder lists what was published.
+  void record(const T& sample) {
+    if (!csv_.is_open()) {
+      csv_.open(path_);
+      if (!csv_) throw std::runtime_error("cannot write " + path_);
+      write_csv_header(csv_, sample);
+    }
+    write_csv_row(csv_, sample);
   }
 
   // "field=value ..." of the latest sample, from its CSV layout.
@@ -77,6 +83,7 @@ class TypedChannel : public Channel {
   mutable Reader<T> reader_;
   T sample_;
   bool has_sample_ = false;
+  std::string path_;
   std::ofstream csv_;
 };
 
@@ -96,11 +103,13 @@ class MonitorNode {
     channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(dds_, options.record_dir));
     channels_.push_back(std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, options.record_dir));
     channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::BoardTelemetry>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::LinkStatus>>(dds_, options.record_dir));
     channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(dds_, options.record_dir));
   }
 
   int run() {
-    if (options_.wait_for_writers && !wait_for_writers()) return stop_requested() ? 0 : 1;
+    if (!options_.wait_for_topics.empty() && !wait_for_writers()) return stop_requested() ? 0 : 1;
     lifecycle_.set(NodeStateValue::ready, options_.record_dir.empty() ? "watching" : "recording to " + options_.record_dir);
     double next_report = wall_seconds() + options_.period, last_data = wall_seconds();
     // Polled in batches, not woken per sample: the readers keep every sample, and a wake-up per
@@ -113,7 +122,7 @@ class MonitorNode {
         next_report += options_.period;
       }
       // The plant's last samples may still be in flight when it reports finished.
-      if (options_.until_finished && peers_.reached("plant", NodeStateValue::finished) && wall_seconds() - last_data > 0.3)
+      if (options_.until_finished && peers_.run_finished() && wall_seconds() - last_data > 0.3)
         break;
     }
     poll_all();
@@ -124,16 +133,21 @@ class MonitorNode {
 
  private:
   bool wait_for_writers() {
-    // The set-point topic may legitimately have no writer (nothing scheduled).
     const bool ok = wait_until(
         [&] {
-          for (std::size_t i = 0; i + 1 < channels_.size(); ++i)
-            if (channels_[i]->writers() == 0) return false;
+          for (const std::string& topic : options_.wait_for_topics)
+            if (writers_of("heli/" + topic) == 0) return false;
           return true;
         },
         options_.startup_timeout);
     if (!ok && !stop_requested()) log_->error("not every topic had a writer within {} s", options_.startup_timeout);
     return ok;
+  }
+
+  int writers_of(const std::string& topic) const {
+    for (const auto& c : channels_)
+      if (topic == c->name()) return c->writers();
+    return 0;
   }
 
   int poll_all() {

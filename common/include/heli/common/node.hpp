@@ -47,6 +47,10 @@ class PeerStates {
   // True once every named node has reported ready or running.
   bool all_ready(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
+  // The node that drives the run (the plant, or the gateway for a board) has finished it.
+  bool run_finished() {
+    return reached("plant", topics::NodeStateValue::finished) || reached("gateway", topics::NodeStateValue::finished);
+  }
 
  private:
   Reader<msg::NodeState> reader_;

@@ -8,6 +8,8 @@
 // | heli/controller_status | ControllerStatus | controller -> recorder, monitor            |
 // | heli/plant_truth       | PlantTruth       | plant -> recorder, monitor (never the loop)|
 // | heli/setpoint          | SetPoint         | scenario or `heli setpoint` -> controller  |
+// | heli/board_telemetry   | BoardTelemetry   | gateway (on-board MPC) -> recorder, monitor|
+// | heli/link_status       | LinkStatus       | gateway -> recorder, monitor               |
 // | heli/node_state        | NodeState        | every node -> every node                   |
 //
 // QoS, and why:
@@ -54,6 +56,8 @@ HELI_TOPIC(ActuatorCommand, "heli/actuator_command", loop)
 HELI_TOPIC(ControllerStatus, "heli/controller_status", loop)
 HELI_TOPIC(PlantTruth, "heli/plant_truth", loop)
 HELI_TOPIC(SetPoint, "heli/setpoint", schedule)
+HELI_TOPIC(BoardTelemetry, "heli/board_telemetry", loop)
+HELI_TOPIC(LinkStatus, "heli/link_status", loop)
 HELI_TOPIC(NodeState, "heli/node_state", node_state)
 #undef HELI_TOPIC
 

@@ -18,6 +18,10 @@ void write_csv_header(std::ostream& out, const msg::ControllerStatus&);
 void write_csv_row(std::ostream& out, const msg::ControllerStatus& m);
 void write_csv_header(std::ostream& out, const msg::PlantTruth&);
 void write_csv_row(std::ostream& out, const msg::PlantTruth& m);
+void write_csv_header(std::ostream& out, const msg::BoardTelemetry&);
+void write_csv_row(std::ostream& out, const msg::BoardTelemetry& m);
+void write_csv_header(std::ostream& out, const msg::LinkStatus&);
+void write_csv_row(std::ostream& out, const msg::LinkStatus& m);
 void write_csv_header(std::ostream& out, const msg::SetPoint&);
 void write_csv_row(std::ostream& out, const msg::SetPoint& m);
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "heli/common/config.hpp"
 
@@ -13,7 +14,8 @@ struct MonitorOptions {
   bool live = true;            // print the topic table every `period` seconds
   double period = 1.0;         // s
   bool until_finished = false; // exit once the plant reports finished and the topics went quiet
-  bool wait_for_writers = false;  // report ready only once every data topic has a writer
+  std::vector<std::string> wait_for_topics;  // report ready only once these topics have a writer
+                                             // (names without "heli/", e.g. "measurement")
   double startup_timeout = 30;    // s, for wait_for_writers
 };
 

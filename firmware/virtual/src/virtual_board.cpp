@@ -1,0 +1,176 @@
+#include "heli/firmware/virtual_board.hpp"
+
+#include <fcntl.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <thread>
+
+#include "heli/common/node.hpp"
+#include "heli/plant/rig_io.hpp"
+
+namespace heli {
+namespace {
+
+std::atomic<bool> g_unplug{false};
+void on_usr1(int) { g_unplug = true; }
+
+// The master side of a pseudo-terminal, in raw mode, non-blocking.
+class Pty {
+ public:
+  bool open_new(const std::string& link) {
+    fd_ = posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+    if (fd_ < 0 || grantpt(fd_) != 0 || unlockpt(fd_) != 0) return false;
+    path_ = ptsname(fd_);
+    termios t{};
+    tcgetattr(fd_, &t);
+    cfmakeraw(&t);
+    tcsetattr(fd_, TCSANOW, &t);
+    if (!link.empty()) {
+      std::error_code ec;
+      std::filesystem::remove(link, ec);
+      std::filesystem::create_symlink(path_, link, ec);
+      if (ec) return false;
+    }
+    return true;
+  }
+  void close_it() {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = -1;
+  }
+  int fd() const { return fd_; }
+  const std::string& path() const { return path_; }
+
+ private:
+  int fd_ = -1;
+  std::string path_;
+};
+
+class VirtualBoard : public fw::Board {
+ public:
+  VirtualBoard(const Config& config, Pty& pty)
+      : config_(config),
+        pty_(pty),
+        encoders_(0, config.plant.noise_std, config.plant.seed),
+        motors_(config.plant.motor_lag, {0, 0}),
+        x_(config.plant.initial) {}
+
+  // The rig over one sample with the motors as the firmware left them (1 ms RK4 steps).
+  void advance(double Ts) {
+    const int steps = int(std::lround(Ts / 1e-3));
+    for (int i = 0; i < steps; ++i) {
+      const MotorSignals& u = motors_.advance(command_, Ts / steps);
+      x_ = rk4_step(config_.plant.params, x_, u, Ts / steps);
+      if (config_.plant.rig.pitch_stops) {  // a stop absorbs the motion into it
+        const double stop = config_.plant.rig.pitch_stop;
+        if (std::abs(x_.theta) > stop) {
+          x_.theta = std::copysign(stop, x_.theta);
+          x_.theta_dot = 0;
+        }
+      }
+    }
+    cycles_ += std::uint32_t(Ts * 1e9);
+  }
+
+  void read_encoders(std::int32_t& pitch, std::int32_t& yaw) override {
+    const double per_rad = config_.plant.encoder_counts / (2 * M_PI);
+    pitch = std::int32_t(std::lround(encoders_.read(x_.theta) * per_rad));
+    yaw = std::int32_t(std::lround(encoders_.read(x_.psi) * per_rad));
+  }
+  void set_motors(float pitch, float yaw) override { command_ = {pitch, yaw}; }
+  std::size_t uart_read(std::uint8_t* data, std::size_t capacity) override {
+    if (pty_.fd() < 0) return 0;
+    const ssize_t n = ::read(pty_.fd(), data, capacity);
+    return n > 0 ? std::size_t(n) : 0;
+  }
+  std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
+    if (pty_.fd() < 0) return 0;
+    const ssize_t n = ::write(pty_.fd(), data, length);
+    return n > 0 ? std::size_t(n) : 0;
+  }
+  std::uint32_t cycles() override {
+    return std::uint32_t(std::chrono::steady_clock::now().time_since_epoch().count());
+  }
+  std::uint32_t cycles_per_second() override { return 1000000000u; }
+  void kick_watchdog() override {}
+
+ private:
+  const Config& config_;
+  Pty& pty_;
+  Encoders encoders_;  // quantization happens in read_encoders (counts are integers)
+  Motors motors_;
+  MotorSignals command_{0, 0};
+  RigState x_;
+  std::uint32_t cycles_ = 0;
+};
+
+}  // namespace
+
+fw::FirmwareConfig firmware_config(const Config& config) {
+  fw::FirmwareConfig f;
+  f.model = config.model;
+  f.mpc = config.mpc;
+  f.mpc.qp.feasibility_tolerance = std::max(config.mpc.qp.feasibility_tolerance, 1e-5);  // single precision
+  f.derivative_filter = config.estimator.derivative_filter;
+  f.encoder_counts_per_rev = config.plant.encoder_counts > 0 ? config.plant.encoder_counts : 4096;
+  f.link_timeout = config.command_timeout;
+  f.theta_limit = std::max(std::abs(config.setpoints.theta_min), std::abs(config.setpoints.theta_max));
+  f.psi_limit = std::max(std::abs(config.setpoints.psi_min), std::abs(config.setpoints.psi_max));
+  return f;
+}
+
+int run_board_sim(const Config& config, const BoardSimOptions& options) {
+  auto log = node_logger("board");
+  fw::Firmware firmware;
+  if (!firmware.configure(firmware_config(config))) {
+    log->error("the firmware rejected its configuration");
+    return 2;
+  }
+  Pty pty;
+  if (!pty.open_new(options.link)) {
+    log->error("cannot create a pseudo-terminal{}", options.link.empty() ? "" : " linked at " + options.link);
+    return 1;
+  }
+  std::printf("pty: %s\n", pty.path().c_str());
+  std::fflush(stdout);
+  log->info("UART on {}{}; Ts {} s at {}x real time", pty.path(), options.link.empty() ? "" : " (" + options.link + ")",
+            config.mpc.Ts, options.speed);
+  std::signal(SIGUSR1, on_usr1);
+
+  VirtualBoard board(config, pty);
+  const double Ts = config.mpc.Ts, tick = Ts / options.speed;
+  auto next = std::chrono::steady_clock::now();
+  double replug_at = -1, t = 0;
+  proto::BoardState last_state = firmware.state();
+  proto::Fault last_fault = firmware.fault();
+  for (long k = 0; !stop_requested() && (options.duration <= 0 || t <= options.duration + 1e-9); ++k, t = k * Ts) {
+    if (g_unplug.exchange(false)) {
+      log->warn("UART unplugged for 1 s at t = {:.2f} s", t);
+      pty.close_it();
+      replug_at = wall_seconds() + 1.0;
+    }
+    if (replug_at > 0 && wall_seconds() >= replug_at) {
+      replug_at = -1;
+      if (pty.open_new(options.link)) log->info("UART back on {}", pty.path());
+    }
+    firmware.step(board);
+    if (firmware.state() != last_state || firmware.fault() != last_fault)
+      log->info("board state {} (fault {}) at t = {:.2f} s", int(firmware.state()), int(firmware.fault()), t);
+    last_state = firmware.state();
+    last_fault = firmware.fault();
+    board.advance(Ts);
+    next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(tick));
+    std::this_thread::sleep_until(next);
+  }
+  pty.close_it();
+  if (!options.link.empty()) std::filesystem::remove(options.link);
+  return 0;
+}
+
+}  // namespace heli

@@ -1,0 +1,28 @@
+// The gateway participant: maps the board's serial protocol to the same DDS topics the Bullet
+// plant uses (so estimator and controller cannot tell them apart), plus board telemetry and the
+// link status; sends the controller's commands (host control) or the set-points (on-board MPC).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "heli/common/config.hpp"
+#include "heli/protocol/protocol.hpp"
+
+namespace heli {
+
+struct GatewayOptions {
+  std::string port;  // serial device (a pty for the virtual board)
+  int baud = 115200;
+  proto::Mode mode = proto::Mode::host_control;
+  double duration = 0;  // s of board time after arming; 0 = until stopped
+  std::vector<std::string> wait_for;  // peers that must be ready before the board is armed
+  double startup_timeout = 30;        // s
+};
+
+// Opens `port` raw at `baud` (termios); -1 and a reason when it cannot.
+int open_serial(const std::string& port, int baud, std::string& error);
+
+int run_gateway(const Config& config, const GatewayOptions& options);
+
+}  // namespace heli

@@ -1,0 +1,339 @@
+#include "heli/gateway/gateway.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <termios.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+
+#include "heli/common/node.hpp"
+#include "heli/controller/setpoint_schedule.hpp"
+
+namespace heli {
+namespace {
+
+using topics::NodeStateValue;
+
+speed_t baud_constant(int baud) {
+  switch (baud) {
+    case 9600: return B9600;
+    case 19200: return B19200;
+    case 38400: return B38400;
+    case 57600: return B57600;
+    case 115200: return B115200;
+    case 230400: return B230400;
+    case 460800: return B460800;
+    case 921600: return B921600;
+    default: return 0;
+  }
+}
+
+class Gateway {
+ public:
+  Gateway(const Config& config, const GatewayOptions& options)
+      : config_(config),
+        options_(options),
+        log_(node_logger("gateway")),
+        dds_(config.domain, "gateway"),
+        lifecycle_(dds_, "gateway", log_),
+        peers_(dds_),
+        measurement_writer_(dds_.writer<msg::Measurement>({config.estimate_timeout})),
+        telemetry_writer_(dds_.writer<msg::BoardTelemetry>()),
+        link_writer_(dds_.writer<msg::LinkStatus>()),
+        command_reader_(dds_.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
+        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)) {}
+
+  ~Gateway() { disconnect(); }
+
+  int run() {
+    const bool host = options_.mode == proto::Mode::host_control;
+    const bool ok = wait_until(
+        [&] {
+          service_serial(0.0);
+          return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
+                 peers_.all_ready(options_.wait_for);
+        },
+        options_.startup_timeout);
+    if (!ok) {
+      if (stop_requested()) return 0;
+      log_->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}", options_.startup_timeout,
+                  options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(), command_reader_.matched());
+      return 1;
+    }
+    arm();
+    lifecycle_.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " + options_.port);
+    last_command_wall_ = wall_seconds();
+    double last_heartbeat = 0, last_link_status = 0;
+    while (!stop_requested() && !finished()) {
+      service_serial(0.002);
+      if (host) forward_commands();
+      else forward_setpoints();
+      const double now = wall_seconds();
+      if (now - last_heartbeat >= 0.05) {
+        send_simple(proto::MsgId::heartbeat);
+        last_heartbeat = now;
+      }
+      if (host && armed_ && now - last_command_wall_ > config_.command_timeout) {
+        log_->warn("no command from the controller for {} ms: disarming the board", int((now - last_command_wall_) * 1000));
+        send_simple(proto::MsgId::disarm);
+        armed_ = false;
+        lifecycle_.set(NodeStateValue::failsafe, "controller silent: board disarmed");
+      }
+      if (now - last_link_status >= 1.0) {
+        publish_link_status();
+        last_link_status = now;
+      }
+    }
+    send_simple(proto::MsgId::disarm);
+    publish_link_status();
+    measurement_writer_.wait_acknowledged(2.0);
+    lifecycle_.set(NodeStateValue::finished, "board disarmed after k = " + std::to_string(last_k_) + "; frames ok " +
+                                                 std::to_string(decoder_.counters().frames_ok) + ", bad " +
+                                                 std::to_string(decoder_.counters().bad()));
+    return 0;
+  }
+
+ private:
+  bool finished() const {
+    return options_.duration > 0 && armed_at_k_ >= 0 && (last_k_ - armed_at_k_) * config_.mpc.Ts >= options_.duration - 1e-9;
+  }
+
+  void arm() {
+    send_simple(proto::MsgId::disarm);  // clears a failsafe left from before
+    proto::Message m;
+    m.id = proto::MsgId::arm;
+    m.arm.mode = options_.mode;
+    send(m);
+    armed_ = true;
+    armed_at_k_ = -1;
+  }
+
+  // Opens the device when it is closed (retrying), then reads and handles what arrived.
+  void service_serial(double timeout_s) {
+    if (fd_ < 0 && !reconnect()) return;
+    pollfd p{fd_, POLLIN, 0};
+    if (poll(&p, 1, int(timeout_s * 1000)) <= 0) return;
+    if (p.revents & (POLLHUP | POLLERR | POLLNVAL)) return disconnect("the device hung up");
+    std::uint8_t bytes[256];
+    const ssize_t n = ::read(fd_, bytes, sizeof bytes);
+    if (n < 0 && errno != EAGAIN) return disconnect(std::strerror(errno));
+    proto::Message m;
+    for (ssize_t i = 0; i < n; ++i)
+      if (decoder_.push(bytes[i], m)) handle(m);
+  }
+
+  bool reconnect() {
+    const double now = wall_seconds();
+    if (now < next_attempt_) return false;
+    next_attempt_ = now + 0.25;
+    std::string error;
+    fd_ = open_serial(options_.port, options_.baud, error);
+    if (fd_ < 0) {
+      if (error != last_error_) log_->warn("cannot open {}: {} (retrying every 0.25 s)", options_.port, error);
+      last_error_ = error;
+      return false;
+    }
+    last_error_.clear();
+    ++reconnects_;
+    log_->info("serial link up on {}", options_.port);
+    publish_link_status();
+    return true;
+  }
+
+  void disconnect(const std::string& why = "") {
+    if (fd_ < 0) return;
+    ::close(fd_);
+    fd_ = -1;
+    if (!why.empty()) log_->warn("serial link down: {}", why);
+    publish_link_status();
+  }
+
+  void handle(const proto::Message& m) {
+    sequence_.observe(m.seq);
+    switch (m.id) {
+      case proto::MsgId::measurement: {
+        // The run's clock starts at the first sample after arming; nothing before it is published.
+        last_k_ = long(m.measurement.k);
+        if (!armed_) return;
+        if (armed_at_k_ < 0) armed_at_k_ = last_k_;
+        msg::Measurement out;
+        out.k(std::uint32_t(last_k_ - armed_at_k_));
+        out.stamp((last_k_ - armed_at_k_) * config_.mpc.Ts);
+        out.theta(m.measurement.theta);
+        out.psi(m.measurement.psi);
+        out.vm_pitch(m.measurement.vm_pitch);
+        out.vm_yaw(m.measurement.vm_yaw);
+        measurement_writer_.write(out);
+        return;
+      }
+      case proto::MsgId::telemetry: {
+        const proto::Telemetry& t = m.telemetry;
+        if (armed_at_k_ < 0) return;
+        msg::BoardTelemetry out;
+        out.k(std::uint32_t(long(t.k) - armed_at_k_));
+        out.stamp((long(t.k) - armed_at_k_) * config_.mpc.Ts);
+        out.theta(t.theta);
+        out.psi(t.psi);
+        out.theta_dot(t.theta_dot);
+        out.psi_dot(t.psi_dot);
+        out.vm_pitch(t.vm_pitch);
+        out.vm_yaw(t.vm_yaw);
+        out.du_pitch(t.du_pitch);
+        out.du_yaw(t.du_yaw);
+        out.qp_status(t.qp_status);
+        out.iterations(t.iterations);
+        out.solve_time(t.solve_cycles * 1e-9);  // the virtual board counts nanoseconds; see board docs
+        telemetry_writer_.write(out);
+        return;
+      }
+      case proto::MsgId::status:
+        if (m.status.state != board_state_ || m.status.fault != board_fault_) {
+          const auto level = m.status.state == proto::BoardState::failsafe ? spdlog::level::warn : spdlog::level::info;
+          log_->log(level, "board state {} (fault {})", int(m.status.state), int(m.status.fault));
+        }
+        board_state_ = m.status.state;
+        board_mode_ = m.status.mode;
+        board_fault_ = m.status.fault;
+        board_frames_bad_ = m.status.frames_bad;
+        publish_link_status();
+        return;
+      default:
+        return;
+    }
+  }
+
+  void forward_commands() {
+    msg::ActuatorCommand c;
+    while (command_reader_.take(c)) {
+      last_command_wall_ = wall_seconds();
+      if (!armed_) continue;
+      proto::Message m;
+      m.id = proto::MsgId::motor_command;
+      m.motor_command = {std::uint32_t(c.k() + std::max(0L, armed_at_k_)), float(c.vm_pitch()), float(c.vm_yaw())};
+      send(m);
+    }
+  }
+
+  // The set-point in force at the board's time, sent once per board sample: it is also what
+  // keeps the board's link alive, at the board's own rate whatever the wall clock does.
+  void forward_setpoints() {
+    msg::SetPoint s;
+    while (setpoint_reader_.take(s)) {
+      const std::string why = check_setpoint(s.theta(), s.psi(), config_.setpoints);
+      if (!why.empty() || !std::isfinite(s.stamp())) {
+        log_->error("rejected set-point (theta {}, psi {}): {}", s.theta(), s.psi(), why.empty() ? "bad stamp" : why);
+        continue;
+      }
+      schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count());
+    }
+    if (last_k_ == setpoint_sent_for_k_) return;
+    setpoint_sent_for_k_ = last_k_;
+    const double t = armed_at_k_ < 0 ? 0.0 : (last_k_ - armed_at_k_) * config_.mpc.Ts;
+    const SetpointSchedule::Entry& e = schedule_.at(t);
+    proto::Message m;
+    m.id = proto::MsgId::setpoint;
+    m.setpoint = {float(e.theta), float(e.psi)};
+    send(m);
+  }
+
+  void send_simple(proto::MsgId id) {
+    proto::Message m;
+    m.id = id;
+    send(m);
+  }
+
+  void send(proto::Message& m) {
+    if (fd_ < 0) return;
+    m.seq = tx_seq_++;
+    std::uint8_t frame[proto::kMaxFrame];
+    const std::size_t n = proto::encode_frame(m, frame, sizeof frame);
+    if (::write(fd_, frame, n) < 0 && errno != EAGAIN) disconnect(std::strerror(errno));
+  }
+
+  void publish_link_status() {
+    msg::LinkStatus s;
+    s.connected(fd_ >= 0);
+    s.board_state(std::uint8_t(board_state_));
+    s.board_mode(std::uint8_t(board_mode_));
+    s.board_fault(std::uint8_t(board_fault_));
+    s.frames_ok(decoder_.counters().frames_ok);
+    s.frames_bad(decoder_.counters().bad());
+    s.sequence_gaps(sequence_.gaps());
+    s.board_frames_bad(board_frames_bad_);
+    s.reconnects(reconnects_);
+    link_writer_.write(s);
+  }
+
+  const Config& config_;
+  GatewayOptions options_;
+  std::shared_ptr<spdlog::logger> log_;
+  int fd_ = -1;
+  double next_attempt_ = 0;
+  std::string last_error_;
+  std::uint32_t reconnects_ = 0;
+  proto::FrameDecoder decoder_;
+  proto::SequenceTracker sequence_;
+  std::uint16_t tx_seq_ = 0;
+  proto::BoardState board_state_ = proto::BoardState::disarmed;
+  proto::Mode board_mode_ = proto::Mode::host_control;
+  proto::Fault board_fault_ = proto::Fault::none;
+  std::uint32_t board_frames_bad_ = 0;
+  bool armed_ = false;
+  long armed_at_k_ = -1, last_k_ = 0;
+  double last_command_wall_ = 0;
+  SetpointSchedule schedule_;
+  long setpoint_sent_for_k_ = -1;
+  Participant dds_;
+  NodeLifecycle lifecycle_;
+  PeerStates peers_;
+  Writer<msg::Measurement> measurement_writer_;
+  Writer<msg::BoardTelemetry> telemetry_writer_;
+  Writer<msg::LinkStatus> link_writer_;
+  Reader<msg::ActuatorCommand> command_reader_;
+  Reader<msg::SetPoint> setpoint_reader_;
+};
+
+}  // namespace
+
+int open_serial(const std::string& port, int baud, std::string& error) {
+  const speed_t speed = baud_constant(baud);
+  if (speed == 0) {
+    error = "unsupported baud rate " + std::to_string(baud);
+    return -1;
+  }
+  const int fd = ::open(port.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
+  if (fd < 0) {
+    error = std::strerror(errno);
+    return -1;
+  }
+  termios t{};
+  if (tcgetattr(fd, &t) != 0) {
+    error = std::string("not a serial device: ") + std::strerror(errno);
+    ::close(fd);
+    return -1;
+  }
+  cfmakeraw(&t);
+  t.c_cflag |= CLOCAL | CREAD;
+  cfsetispeed(&t, speed);
+  cfsetospeed(&t, speed);
+  if (tcsetattr(fd, TCSANOW, &t) != 0) {
+    error = std::string("cannot configure: ") + std::strerror(errno);
+    ::close(fd);
+    return -1;
+  }
+  return fd;
+}
+
+int run_gateway(const Config& config, const GatewayOptions& options) {
+  std::string error;
+  if (baud_constant(options.baud) == 0) {
+    node_logger("gateway")->error("--baud {}: unsupported (use 9600 ... 921600)", options.baud);
+    return 2;
+  }
+  return Gateway(config, options).run();
+}
+
+}  // namespace heli
