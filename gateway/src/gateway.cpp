@@ -157,7 +157,7 @@ class Gateway {
       case proto::MsgId::measurement: {
         // The run's clock starts at the first sample after arming; nothing before it is published.
         last_k_ = long(m.measurement.k);
-        if (!armed_) return;
+        if (armed_at_k_ < 0 && !armed_) return;
         if (armed_at_k_ < 0) armed_at_k_ = last_k_;
         msg::Measurement out;
         out.k(std::uint32_t(last_k_ - armed_at_k_));

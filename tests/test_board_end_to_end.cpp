@@ -1,0 +1,153 @@
+// The board side end to end: gateway <-> pseudo-terminal <-> virtual board (the firmware core on
+// the nonlinear plant), in both modes; an unplugged UART and a killed controller end in the
+// board's failsafe within the 200 ms link timeout, and the gateway reconnects.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <regex>
+
+#include "heli/monitor/csv_table.hpp"
+#include "process_support.hpp"
+
+namespace heli {
+namespace {
+
+using test::Process;
+
+std::string domain_config(const std::string& dir, int domain) {
+  return test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(domain) + "}\n");
+}
+
+double at(const CsvTable& table, const std::string& column, double t) {
+  const auto& stamp = table.column("stamp");
+  const auto& values = table.column(column);
+  double v = NAN;
+  for (std::size_t i = 0; i < stamp.size() && stamp[i] <= t + 1e-9; ++i) v = values[i];
+  return v;
+}
+
+void expect_two_step_tracked(const CsvTable& measured) {
+  EXPECT_LT(std::abs(at(measured, "theta", 16.95) - 0.2), 0.005);
+  EXPECT_LT(std::abs(at(measured, "theta", 31.95)), 0.005);
+  EXPECT_LT(std::abs(at(measured, "psi", 46.95) - 0.3), 0.005);
+  EXPECT_LT(std::abs(at(measured, "psi", 60.0)), 0.005);
+}
+
+void expect_within_limits(const CsvTable& commands) {
+  for (const char* u : {"vm_pitch", "vm_yaw"})
+    for (double v : commands.column(u)) {
+      EXPECT_GE(v, 0.0);
+      EXPECT_LE(v, 100.0);
+    }
+  for (const char* du : {"du_pitch", "du_yaw"})
+    for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-4);
+}
+
+pid_t child_with_role(pid_t parent, const std::string& role) {
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream stat(entry.path() / "stat");
+    std::string pid, comm, state;
+    pid_t ppid = 0;
+    stat >> pid >> comm >> state >> ppid;
+    if (ppid != parent) continue;
+    const std::string cmdline = Process::slurp(entry.path() / "cmdline");
+    const auto first_end = cmdline.find('\0');
+    if (first_end != std::string::npos && cmdline.compare(first_end + 1, role.size() + 1, role + std::string(1, '\0')) == 0)
+      return std::stoi(name);
+  }
+  return -1;
+}
+
+double logged_time(const std::string& log, const std::string& pattern) {
+  std::smatch m;
+  if (!std::regex_search(log, m, std::regex(pattern + " at t = ([0-9.]+) s"))) return NAN;
+  return std::stod(m[1]);
+}
+
+TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
+  const std::string dir = test::make_test_dir("vb-host");
+  Process sim({"sim", "--rig", "virtual", "--speed", "4", "--config", domain_config(dir, 51), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
+  expect_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+  EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
+}
+
+TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
+  const std::string dir = test::make_test_dir("vb-onboard");
+  Process sim({"sim", "--rig", "virtual", "--mode", "onboard", "--speed", "4", "--config", domain_config(dir, 52), "--record",
+               dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
+  const CsvTable telemetry = CsvTable::read(dir + "/run/board_telemetry.csv");
+  expect_within_limits(telemetry);
+  for (double status : telemetry.column("qp_status")) EXPECT_EQ(status, 0.0);
+  EXPECT_FALSE(std::filesystem::exists(dir + "/run/actuator_command.csv")) << "the host controller ran";
+}
+
+TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects) {
+  const std::string dir = test::make_test_dir("vb-unplug");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 7\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 53), "--scenario", scenario, "--record", dir + "/run"},
+              dir, "sim");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  const pid_t board = child_with_role(sim.pid(), "board-sim");
+  ASSERT_GT(board, 0);
+  kill(board, SIGUSR1);
+  ASSERT_TRUE(sim.wait(60));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const std::string log = sim.err();
+  const double unplugged = logged_time(log, "UART unplugged for 1 s"), failsafe = logged_time(log, R"(board state 3 \(fault 1\))");
+  ASSERT_FALSE(std::isnan(unplugged)) << log;
+  ASSERT_FALSE(std::isnan(failsafe)) << log;
+  EXPECT_LE(failsafe - unplugged, 0.2 + 1e-6);  // the last frame came before the unplug
+  EXPECT_GE(failsafe - unplugged, 0.1);
+  const CsvTable link = CsvTable::read(dir + "/run/link_status.csv");
+  EXPECT_GE(link.column("reconnects").back(), 2.0) << "the gateway did not reconnect";
+  bool down = false, up_again = false;
+  for (double c : link.column("connected")) {
+    down = down || c == 0;
+    up_again = up_again || (down && c == 1);
+  }
+  EXPECT_TRUE(down && up_again);
+  EXPECT_EQ(link.column("board_state").back(), 3.0);  // failsafe is left only by disarm + arm
+  EXPECT_NE(log.find("serial link up on"), std::string::npos);
+}
+
+TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
+  const std::string dir = test::make_test_dir("vb-kill");
+  const std::string config = domain_config(dir, 54), link = dir + "/board.pty";
+  Process board({"board-sim", "--config", config, "--link", link}, dir, "board");
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config}, dir, "controller");
+  Process gateway({"gateway", "--config", config, "--port", link, "--wait-for", "estimator,controller,recorder"}, dir, "gateway");
+  std::this_thread::sleep_for(std::chrono::milliseconds(4000));
+  controller.signal(SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  for (Process* p : {&gateway, &estimator, &recorder, &board}) p->signal(SIGTERM);
+  for (Process* p : {&gateway, &estimator, &recorder, &board}) ASSERT_TRUE(p->wait(15));
+
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  const CsvTable measured = CsvTable::read(dir + "/run/measurement.csv");
+  ASSERT_GT(commands.rows(), 20u) << gateway.err();
+  const double last_command = commands.column("stamp").back();
+  EXPECT_GT(at(measured, "vm_pitch", last_command), 10.0);
+  double off_at = NAN;
+  const auto& stamp = measured.column("stamp");
+  for (std::size_t i = 0; i < stamp.size(); ++i)
+    if (stamp[i] > last_command && measured.column("vm_pitch")[i] == 0 && std::isnan(off_at)) off_at = stamp[i];
+  ASSERT_FALSE(std::isnan(off_at)) << board.err();
+  // A measurement reports the signal applied over the sample before it: one sample of lag.
+  EXPECT_LE(off_at - last_command, 0.2 + 0.05 + 1e-6) << board.err();
+  for (std::size_t i = 0; i < stamp.size(); ++i)
+    if (stamp[i] >= off_at) EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
+}
+
+}  // namespace
+}  // namespace heli
