@@ -44,7 +44,7 @@ void Firmware::step(Board& board) {
   const float theta = float(pitch_counts) * counts_to_rad, psi = float(yaw_counts) * counts_to_rad;
 
   const bool flying = state_ == proto::BoardState::armed || state_ == proto::BoardState::running;
-  if (flying && ++ticks_since_link_ >= link_timeout_ticks_) enter(proto::BoardState::failsafe, proto::Fault::link_lost);
+  if (flying && ++ticks_since_link_ > link_timeout_ticks_) enter(proto::BoardState::failsafe, proto::Fault::link_lost);
 
   if (configured_ && (state_ == proto::BoardState::armed || state_ == proto::BoardState::running)) {
     control(board, theta, psi);

@@ -1,0 +1,215 @@
+// The portable firmware core on a scripted board: its state machine, the link timeout, the
+// clamp and rate limit on every motor output, the on-board MPC's telemetry, and garbage on the
+// UART.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <vector>
+
+#include "heli/firmware/firmware.hpp"
+
+namespace heli::fw {
+namespace {
+
+class ScriptedBoard : public Board {
+ public:
+  void read_encoders(std::int32_t& pitch, std::int32_t& yaw) override {
+    pitch = pitch_counts;
+    yaw = yaw_counts;
+  }
+  void set_motors(float pitch, float yaw) override {
+    motors[0] = pitch;
+    motors[1] = yaw;
+  }
+  std::size_t uart_read(std::uint8_t* data, std::size_t capacity) override {
+    std::size_t n = 0;
+    while (n < capacity && !rx.empty()) {
+      data[n++] = rx.front();
+      rx.erase(rx.begin());
+    }
+    return n;
+  }
+  std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
+    tx.insert(tx.end(), data, data + length);
+    return length;
+  }
+  std::uint32_t cycles() override { return clock += 1000; }
+  std::uint32_t cycles_per_second() override { return 120000000; }
+  void kick_watchdog() override { ++kicks; }
+
+  void send(proto::Message m) {
+    m.seq = seq++;
+    std::uint8_t frame[proto::kMaxFrame];
+    const std::size_t n = proto::encode_frame(m, frame, sizeof frame);
+    rx.insert(rx.end(), frame, frame + n);
+  }
+  void arm(proto::Mode mode) {
+    proto::Message m;
+    m.id = proto::MsgId::arm;
+    m.arm.mode = mode;
+    send(m);
+  }
+  void simple(proto::MsgId id) {
+    proto::Message m;
+    m.id = id;
+    send(m);
+  }
+  void command(float pitch, float yaw) {
+    proto::Message m;
+    m.id = proto::MsgId::motor_command;
+    m.motor_command = {0, pitch, yaw};
+    send(m);
+  }
+  // Every message the board sent since the last call.
+  std::vector<proto::Message> sent() {
+    std::vector<proto::Message> out;
+    proto::Message m;
+    for (std::uint8_t b : tx)
+      if (decoder.push(b, m)) out.push_back(m);
+    tx.clear();
+    return out;
+  }
+
+  std::int32_t pitch_counts = 0, yaw_counts = 0;
+  float motors[2] = {-1, -1};
+  std::vector<std::uint8_t> rx, tx;
+  std::uint16_t seq = 0;
+  std::uint32_t clock = 0;
+  int kicks = 0;
+  proto::FrameDecoder decoder;
+};
+
+class FirmwareCore : public ::testing::Test {
+ protected:
+  void SetUp() override { ASSERT_TRUE(firmware.configure(FirmwareConfig{})); }
+  Firmware firmware;
+  ScriptedBoard board;
+};
+
+TEST_F(FirmwareCore, DisarmedKeepsTheMotorsOffAndStreamsMeasurements) {
+  for (int i = 0; i < 5; ++i) firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::disarmed);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  EXPECT_EQ(board.motors[1], 0.0f);
+  EXPECT_EQ(board.kicks, 5);
+  int measurements = 0;
+  for (const auto& m : board.sent()) measurements += m.id == proto::MsgId::measurement;
+  EXPECT_EQ(measurements, 5);
+}
+
+TEST_F(FirmwareCore, HostCommandsAreRateLimitedAndClamped) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  const float trim_pitch = board.motors[0];
+  EXPECT_NEAR(trim_pitch, 27.16f, 0.01f);
+  board.command(90, -20);  // far above the rate limit, and below 0 %
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], trim_pitch + 5, 1e-4);
+  for (int i = 0; i < 30; ++i) {
+    const float before[2] = {board.motors[0], board.motors[1]};
+    board.command(150, -20);
+    firmware.step(board);
+    EXPECT_LE(std::abs(board.motors[0] - before[0]), 5 + 1e-4);
+    EXPECT_LE(std::abs(board.motors[1] - before[1]), 5 + 1e-4);
+    EXPECT_LE(board.motors[0], 100.0f);
+    EXPECT_GE(board.motors[1], 0.0f);
+  }
+  EXPECT_EQ(board.motors[0], 100.0f);
+  EXPECT_EQ(board.motors[1], 0.0f);
+}
+
+TEST_F(FirmwareCore, LinkLossInHostControlEndsInFailsafeAfterExactlyTheTimeout) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.command(30, 4);
+  firmware.step(board);  // the last command arrives at this tick
+  for (int tick = 1; tick <= 3; ++tick) {
+    board.simple(proto::MsgId::heartbeat);  // heartbeats do not stand in for commands
+    firmware.step(board);
+    EXPECT_EQ(firmware.state(), proto::BoardState::running) << "tick " << tick;
+  }
+  firmware.step(board);  // 4 ticks = 200 ms without a command
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  EXPECT_EQ(board.motors[1], 0.0f);
+  // Failsafe is latched: commands and arming do nothing until a disarm.
+  board.command(30, 4);
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  board.simple(proto::MsgId::disarm);
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+}
+
+TEST_F(FirmwareCore, ANonFiniteCommandIsAFault) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.command(NAN, 3);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::nonfinite_state);
+  EXPECT_EQ(board.motors[0], 0.0f);
+}
+
+TEST_F(FirmwareCore, OnBoardMpcStreamsTelemetryAndKeepsTheLinkOnSetpoints) {
+  board.arm(proto::Mode::onboard_mpc);
+  for (int i = 0; i < 40; ++i) {
+    proto::Message sp;
+    sp.id = proto::MsgId::setpoint;
+    sp.setpoint = {0.2f, 0.0f};
+    board.send(sp);
+    firmware.step(board);
+  }
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  int telemetry = 0;
+  for (const auto& m : board.sent()) {
+    if (m.id != proto::MsgId::telemetry) continue;
+    ++telemetry;
+    EXPECT_EQ(m.telemetry.qp_status, 0);
+    EXPECT_GT(m.telemetry.solve_cycles, 0u);
+    EXPECT_LE(std::abs(m.telemetry.du_pitch), 5 + 1e-4);
+  }
+  EXPECT_EQ(telemetry, 40);
+  EXPECT_GT(board.motors[0], 27.2f);  // the angles do not move here, so the MPC pushes up
+  for (int i = 0; i < 4; ++i) firmware.step(board);  // no set-point, no heartbeat
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+}
+
+TEST_F(FirmwareCore, GarbageOnTheUartIsCountedAndDoesNotDisturbTheLoop) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  std::uint32_t x = 12345;
+  for (int tick = 0; tick < 20; ++tick) {  // 300 random bytes and one command per tick
+    for (int i = 0; i < 300; ++i) {
+      x = x * 1664525u + 1013904223u;
+      board.rx.push_back(std::uint8_t(x >> 24));
+    }
+    board.rx.push_back(0);
+    board.command(28, 4);
+    firmware.step(board);
+    EXPECT_EQ(firmware.state(), proto::BoardState::running) << "tick " << tick;
+  }
+  EXPECT_GT(firmware.link_counters().bad(), 0u);
+  EXPECT_GE(firmware.link_counters().frames_ok, 20u);
+  EXPECT_NEAR(board.motors[0], 28.0f, 1e-4);
+}
+
+TEST(FirmwareCoreConfig, RejectsAnInvalidConfiguration) {
+  Firmware firmware;
+  FirmwareConfig config;
+  config.mpc.control_horizon = 0;
+  EXPECT_FALSE(firmware.configure(config));
+  ScriptedBoard board;
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::disarmed);  // never arms unconfigured
+  EXPECT_EQ(board.motors[0], 0.0f);
+}
+
+}  // namespace
+}  // namespace heli::fw
