@@ -5,7 +5,9 @@
 #include <termios.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdio>
 #include <cmath>
 #include <cstring>
 
@@ -44,7 +46,9 @@ class Gateway {
         telemetry_writer_(dds_.writer<msg::BoardTelemetry>()),
         link_writer_(dds_.writer<msg::LinkStatus>()),
         command_reader_(dds_.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
-        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)) {}
+        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)) {
+    publish_latency_.reserve(1 << 16);
+  }
 
   ~Gateway() { disconnect(); }
 
@@ -90,13 +94,23 @@ class Gateway {
     send_simple(proto::MsgId::disarm);
     publish_link_status();
     measurement_writer_.wait_acknowledged(2.0);
-    lifecycle_.set(NodeStateValue::finished, "board disarmed after k = " + std::to_string(last_k_) + "; frames ok " +
-                                                 std::to_string(decoder_.counters().frames_ok) + ", bad " +
-                                                 std::to_string(decoder_.counters().bad()));
+    lifecycle_.set(NodeStateValue::finished, "board disarmed; frames ok " + std::to_string(decoder_.counters().frames_ok) +
+                                                 ", bad " + std::to_string(decoder_.counters().bad()) + "; " +
+                                                 latency_summary());
     return 0;
   }
 
  private:
+  // Frame in (read from the device) to measurement published on DDS.
+  std::string latency_summary() {
+    if (publish_latency_.empty()) return "no measurement published";
+    std::sort(publish_latency_.begin(), publish_latency_.end());
+    const auto at = [&](double q) { return publish_latency_[std::size_t(q * (publish_latency_.size() - 1))] * 1e6; };
+    char text[96];
+    std::snprintf(text, sizeof text, "frame in -> DDS publish median %.0f us, p99 %.0f us", at(0.5), at(0.99));
+    return text;
+  }
+
   bool finished() const {
     return options_.duration > 0 && armed_at_k_ >= 0 && (last_k_ - armed_at_k_) * config_.mpc.Ts >= options_.duration - 1e-9;
   }
@@ -120,6 +134,7 @@ class Gateway {
     std::uint8_t bytes[256];
     const ssize_t n = ::read(fd_, bytes, sizeof bytes);
     if (n < 0 && errno != EAGAIN) return disconnect(std::strerror(errno));
+    read_at_ = wall_seconds();
     proto::Message m;
     for (ssize_t i = 0; i < n; ++i)
       if (decoder_.push(bytes[i], m)) handle(m);
@@ -167,6 +182,7 @@ class Gateway {
         out.vm_pitch(m.measurement.vm_pitch);
         out.vm_yaw(m.measurement.vm_yaw);
         measurement_writer_.write(out);
+        if (publish_latency_.size() < publish_latency_.capacity()) publish_latency_.push_back(wall_seconds() - read_at_);
         return;
       }
       case proto::MsgId::telemetry: {
@@ -286,6 +302,8 @@ class Gateway {
   double last_command_wall_ = 0;
   SetpointSchedule schedule_;
   long setpoint_sent_for_k_ = -1;
+  double read_at_ = 0;
+  std::vector<double> publish_latency_ = std::vector<double>();
   Participant dds_;
   NodeLifecycle lifecycle_;
   PeerStates peers_;
