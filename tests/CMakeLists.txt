@@ -32,3 +32,8 @@ heli_test(test_protocol heli_protocol)
 heli_test(test_board_end_to_end heli_monitor)
 add_dependencies(test_board_end_to_end heli)
 heli_test(test_firmware_core heli_firmware_core)
+
+# The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
+add_test(NAME firmware_cross_build
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/firmware_cross_build.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/firmware)
+set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200)

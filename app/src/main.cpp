@@ -12,6 +12,7 @@
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
 #include "qp_tool.hpp"
+#include "report.hpp"
 #include "setpoint_source.hpp"
 #include "sim_launcher.hpp"
 
@@ -141,12 +142,17 @@ int main(int argc, char** argv) {
   qp->add_option("FILE", qp_file, "QP file")->required()->check(CLI::ExistingFile);
   qp->add_option("--out", qp_out, "write one line per QP: its index, then the solution");
 
+  auto* report = app.add_subcommand("report", "draw a recorded run as the paper's Figure 2 (PNG, SVG) with its step table");
+  std::string report_dir;
+  report->add_option("RUN", report_dir, "run folder written by heli sim or heli monitor --record")->required()->check(CLI::ExistingDirectory);
+
   auto* config = app.add_subcommand("config", "print the effective configuration with units and ranges");
   add_common(config, common);
 
   CLI11_PARSE(app, argc, argv);
   try {
     if (*qp) return heli::run_qp_tool(qp_file, qp_out);
+    if (*report) return heli::write_report(report_dir);
     const heli::Config c = load(common);
     if (*config) {
       std::cout << heli::describe_config(c);

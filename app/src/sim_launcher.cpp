@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "heli/common/node.hpp"
+#include "report.hpp"
 #include "run_report.hpp"
 
 namespace heli {
@@ -188,6 +189,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return c.failure_code;
   }
   const RunSummary summary = summarize_run(dir, scenario);
+  write_report(dir);
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
   print_run_summary(std::cout, summary, dir);
   return 0;

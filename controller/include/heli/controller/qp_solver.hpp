@@ -66,13 +66,31 @@ class DualActiveSetQp {
     rows_ = int(A.rows());
     if (n_ < 1 || n_ > MaxVars || H.cols() != n_ || rows_ > MaxRows || (rows_ > 0 && A.cols() != n_))
       return false;
-    Eigen::LLT<Matrix> llt(H);
-    if (llt.info() != Eigen::Success) return false;
-    Matrix L = llt.matrixL();
+    // Cholesky H = L L' and J0 = L^-T by coefficient loops: Eigen's LLT and a triangular solve
+    // with a matrix right-hand side instantiate its level-3 kernels, which reference malloc.
+    Matrix L = Matrix::Zero(n_, n_);
+    for (int j = 0; j < n_; ++j) {
+      Scalar s = H(j, j);
+      for (int k = 0; k < j; ++k) s -= L(j, k) * L(j, k);
+      if (!(s > Scalar(0))) return false;  // not positive definite (or NaN)
+      L(j, j) = std::sqrt(s);
+      for (int i = j + 1; i < n_; ++i) {
+        Scalar t = H(i, j);
+        for (int k = 0; k < j; ++k) t -= L(i, k) * L(j, k);
+        L(i, j) = t / L(j, j);
+      }
+    }
     H_ = H;
     A_ = A;
-    J0_ = Matrix::Identity(n_, n_);
-    L.transpose().template triangularView<Eigen::Upper>().solveInPlace(J0_);  // J0 = L^-T
+    J0_ = Matrix::Zero(n_, n_);  // J0 = L^-T: row c of J0 is column c of L^-1
+    for (int c = 0; c < n_; ++c) {
+      J0_(c, c) = Scalar(1) / L(c, c);
+      for (int i = c + 1; i < n_; ++i) {
+        Scalar t = 0;
+        for (int k = c; k < i; ++k) t += L(i, k) * J0_(c, k);
+        J0_(c, i) = -t / L(i, i);
+      }
+    }
     H_inverse_ = J0_.lazyProduct(J0_.transpose());
     settings_ = settings;
     for (bool& flag : is_active_) flag = false;

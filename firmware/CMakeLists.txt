@@ -1,0 +1,103 @@
+# The embedded firmware: a standalone cross build (not part of the host project).
+#   cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake
+#   cmake --build build-fw -j2 && ctest --test-dir build-fw --output-on-failure
+# Images:
+#   heli_k64f.elf/.bin      NXP FRDM-K64F (MK64FN1M0VLL12), the paper's board
+#   heli_qemu.elf           QEMU mps2-an386: the firmware flying a simulated rig (RK4 plant)
+#   heli_qemu_bench.elf     QEMU mps2-an386: instruction counts of IncrementalMpc<float>::step
+cmake_minimum_required(VERSION 3.22)
+project(heli_firmware VERSION 0.1.0 LANGUAGES CXX)
+
+if(NOT CMAKE_CROSSCOMPILING)
+  message(FATAL_ERROR "Configure with -DCMAKE_TOOLCHAIN_FILE=${CMAKE_CURRENT_SOURCE_DIR}/cmake/arm-none-eabi.cmake")
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+
+# Budgets of the K64F image (the part has 1 MB flash and 256 KB RAM; we allow a quarter each):
+set(HELI_FLASH_BUDGET 262144 CACHE STRING "K64F flash budget in bytes (256 KiB)")
+set(HELI_RAM_BUDGET 65536 CACHE STRING "K64F RAM budget in bytes: data + bss + stack (64 KiB)")
+# Goal of the bench (informational; the bench fails only on a non-optimal step).
+set(HELI_STEP_INSTRUCTION_GOAL 50000)
+
+get_filename_component(HELI_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
+set(HELI_FIRMWARE_CORE_SOURCE "${CMAKE_CURRENT_SOURCE_DIR}/core/src/firmware.cpp" CACHE FILEPATH "")
+set(HELI_PROTOCOL_SOURCE "${HELI_ROOT}/protocol/src/protocol.cpp" CACHE FILEPATH "")
+set(HELI_QP_FILE "${HELI_ROOT}/tests/data/mpc_qps.txt.gz" CACHE FILEPATH "QP file (.txt or .txt.gz) for the bench")
+if(NOT HELI_EIGEN_INCLUDE_DIR)
+  set(HELI_EIGEN_INCLUDE_DIR /usr/include/eigen3)
+endif()
+
+enable_testing()
+find_program(HELI_QEMU qemu-system-arm)
+
+add_compile_options(-Wall -Wextra)
+
+# The portable core: firmware + protocol + the header-only math (model, estimator, controller).
+add_library(heli_fw_core STATIC "${HELI_FIRMWARE_CORE_SOURCE}" "${HELI_PROTOCOL_SOURCE}" common/runtime.cpp)
+target_include_directories(heli_fw_core PUBLIC
+  core/include "${HELI_ROOT}/protocol/include" "${HELI_ROOT}/controller/include"
+  "${HELI_ROOT}/estimator/include" "${HELI_ROOT}/model/include")
+target_include_directories(heli_fw_core SYSTEM PUBLIC "${HELI_EIGEN_INCLUDE_DIR}")
+
+# image(<name> <linker script> sources...): an ELF with a map file, its size report and checks.
+function(heli_image name script)
+  add_executable(${name} ${ARGN})
+  set_target_properties(${name} PROPERTIES SUFFIX ".elf" LINK_DEPENDS "${script}")
+  target_link_libraries(${name} PRIVATE heli_fw_core)
+  target_link_options(${name} PRIVATE "-T${script}" "-Wl,-Map=$<TARGET_FILE_DIR:${name}>/${name}.map"
+                      "-Wl,--print-memory-usage")
+  add_custom_command(TARGET ${name} POST_BUILD
+    COMMAND ${CMAKE_SIZE} -A -d $<TARGET_FILE:${name}> > $<TARGET_FILE_DIR:${name}>/${name}.size.txt
+    COMMAND ${CMAKE_SIZE} -B -d $<TARGET_FILE:${name}>
+    COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:${name}> -DNM=${CMAKE_NM} -DSIZE=${CMAKE_SIZE}
+            -DFLASH_BUDGET=${HELI_FLASH_BUDGET} -DRAM_BUDGET=${HELI_RAM_BUDGET}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_image.cmake
+    VERBATIM)
+  add_test(NAME ${name}_image_check
+    COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:${name}> -DNM=${CMAKE_NM} -DSIZE=${CMAKE_SIZE}
+            -DFLASH_BUDGET=${HELI_FLASH_BUDGET} -DRAM_BUDGET=${HELI_RAM_BUDGET}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_image.cmake)
+endfunction()
+
+# --- NXP FRDM-K64F ------------------------------------------------------------------------------
+heli_image(heli_k64f "${CMAKE_CURRENT_SOURCE_DIR}/k64f/k64f.ld"
+  k64f/startup.cpp k64f/board_k64f.cpp k64f/main.cpp)
+add_custom_command(TARGET heli_k64f POST_BUILD
+  COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:heli_k64f> $<TARGET_FILE_DIR:heli_k64f>/heli_k64f.bin
+  VERBATIM)
+
+# --- QEMU mps2-an386 ---------------------------------------------------------------------------
+heli_image(heli_qemu "${CMAKE_CURRENT_SOURCE_DIR}/qemu/mps2.ld" qemu/startup.cpp qemu/sim_main.cpp)
+
+set(HELI_QP_HEADER "${CMAKE_CURRENT_BINARY_DIR}/generated/mpc_qp_cases.hpp")
+add_custom_command(OUTPUT "${HELI_QP_HEADER}"
+  COMMAND ${CMAKE_COMMAND} -E make_directory "${CMAKE_CURRENT_BINARY_DIR}/generated"
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${HELI_QP_FILE} -DOUTPUT=${HELI_QP_HEADER}
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/qp_cases_header.cmake
+  DEPENDS "${HELI_QP_FILE}" "${CMAKE_CURRENT_SOURCE_DIR}/cmake/qp_cases_header.cmake"
+  COMMENT "Generating the bench's QP table from ${HELI_QP_FILE}")
+heli_image(heli_qemu_bench "${CMAKE_CURRENT_SOURCE_DIR}/qemu/mps2.ld"
+  qemu/startup.cpp qemu/bench_main.cpp "${HELI_QP_HEADER}")
+target_include_directories(heli_qemu_bench PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
+# The QEMU images get the same checks and budgets (the bench carries ~50 KB of QP data).
+
+if(HELI_QEMU)
+  set(bench_cmd ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu_bench>
+                -DICOUNT=shift=0 -DTIMEOUT=300 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
+  add_custom_target(qemu_bench COMMAND ${bench_cmd} DEPENDS heli_qemu_bench USES_TERMINAL
+                    COMMENT "IncrementalMpc<float>::step instruction counts under QEMU -icount shift=0")
+  add_test(NAME qemu_bench COMMAND ${bench_cmd})
+  set_tests_properties(qemu_bench PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
+  set(sim_cmd ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu>
+              -DICOUNT=shift=0,sleep=off -DAPPEND=selftest -DTIMEOUT=300
+              -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
+  add_custom_target(qemu_selftest COMMAND ${sim_cmd} DEPENDS heli_qemu USES_TERMINAL
+                    COMMENT "The firmware flying the simulated rig in QEMU (scripted host)")
+  add_test(NAME qemu_selftest COMMAND ${sim_cmd})
+  set_tests_properties(qemu_selftest PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
+else()
+  message(WARNING "qemu-system-arm not found: the QEMU tests are not registered")
+endif()

@@ -1,0 +1,230 @@
+// heli_qemu.elf: the firmware core on mps2-an386, flying a simulated rig. The Board integrates
+// the nonlinear model (1)-(2) with RK4 (heli::rk4_step, 10 sub-steps per tick) between ticks and
+// turns the angles into quadrature counts; SysTick is the control tick (Ts of FirmwareConfig).
+//
+//   host over UART0:  qemu-system-arm -M mps2-an386 -display none -serial pty -kernel heli_qemu.elf
+//                     (QEMU prints the /dev/pts/N to open at 115200 8N1; the protocol frames flow)
+//   scripted host:    ... -serial stdio -semihosting-config enable=on,target=native
+//                     -icount shift=0,sleep=off -append selftest
+//                     (Arm in on-board MPC mode, set-point steps, a readable trace; exits 0 if the
+//                     rig reached the set-points, 1 if not)
+#include <cmath>
+#include <cstring>
+
+#include "../common/format.hpp"
+#include "../common/runtime.hpp"
+#include "heli/firmware/firmware.hpp"
+#include "heli/model/nonlinear_model.hpp"
+#include "mps2.hpp"
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kPitchStop = 0.6981317007977318;  // rad, mechanical stops (as the Bullet rig)
+
+template <std::size_t N>
+struct Ring {
+  std::uint8_t data[N];
+  volatile std::uint16_t head = 0, tail = 0;
+};
+Ring<256> g_rx;  // UART0 -> firmware
+Ring<1024> g_tx;  // firmware -> UART0
+volatile std::uint32_t g_ticks = 0;
+
+void uart_pump_tx() {
+  while (g_tx.tail != g_tx.head && !(heli::rt::reg32(heli::mps2::kUartState) & heli::mps2::kStateTxFull)) {
+    heli::rt::reg32(heli::mps2::kUartData) = g_tx.data[g_tx.tail % sizeof g_tx.data];
+    g_tx.tail = std::uint16_t(g_tx.tail + 1);
+  }
+}
+
+class SimBoard final : public heli::fw::Board {
+ public:
+  SimBoard(const heli::RigParameters& p, double Ts, int counts_per_rev, bool uart)
+      : params_(p), Ts_(Ts), counts_per_rad_(counts_per_rev / (2 * kPi)), uart_(uart) {}
+
+  // The rig moves over one sample with the motor signals of the last set_motors().
+  void advance() {
+    constexpr int kSubsteps = 10;
+    for (int i = 0; i < kSubsteps; ++i) {
+      x_ = heli::rk4_step(params_, x_, u_, Ts_ / kSubsteps);
+      if (x_.theta < -kPitchStop || x_.theta > kPitchStop) {  // inelastic stop
+        x_.theta = x_.theta < 0 ? -kPitchStop : kPitchStop;
+        x_.theta_dot = 0;
+      }
+    }
+  }
+  const heli::RigState& rig() const { return x_; }
+
+  // Host -> firmware bytes of the scripted host.
+  std::size_t inject(const std::uint8_t* data, std::size_t n) {
+    n = n < sizeof injected_ - injected_size_ ? n : sizeof injected_ - injected_size_;
+    std::memcpy(injected_ + injected_size_, data, n);
+    injected_size_ += n;
+    return n;
+  }
+
+  void read_encoders(std::int32_t& pitch, std::int32_t& yaw) override {
+    pitch = std::int32_t(std::floor(x_.theta * counts_per_rad_));
+    yaw = std::int32_t(std::floor(x_.psi * counts_per_rad_));
+  }
+  void set_motors(float pitch, float yaw) override { u_ = {pitch, yaw}; }
+  std::size_t uart_read(std::uint8_t* data, std::size_t capacity) override {
+    std::size_t n = 0;
+    if (uart_) {
+      while (n < capacity && g_rx.tail != g_rx.head) {
+        data[n++] = g_rx.data[g_rx.tail % sizeof g_rx.data];
+        g_rx.tail = std::uint16_t(g_rx.tail + 1);
+      }
+      return n;
+    }
+    n = capacity < injected_size_ ? capacity : injected_size_;
+    std::memcpy(data, injected_, n);
+    std::memmove(injected_, injected_ + n, injected_size_ - n);
+    injected_size_ -= n;
+    return n;
+  }
+  std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
+    if (!uart_) return length;  // the scripted host reads the firmware's state directly
+    std::size_t n = 0;
+    while (n < length && std::uint16_t(g_tx.head - g_tx.tail) < sizeof g_tx.data) {
+      g_tx.data[g_tx.head % sizeof g_tx.data] = data[n++];
+      g_tx.head = std::uint16_t(g_tx.head + 1);
+    }
+    heli::rt::disable_irq();
+    uart_pump_tx();  // the TX interrupt sends the rest
+    heli::rt::enable_irq();
+    return n;
+  }
+  std::uint32_t cycles() override {  // SysTick position within the tick plus whole ticks
+    const std::uint32_t reload = heli::rt::reg32(heli::rt::kSysTickRvr) + 1;
+    return g_ticks * reload + (reload - 1 - heli::rt::reg32(heli::rt::kSysTickCvr));
+  }
+  std::uint32_t cycles_per_second() override { return heli::mps2::kSysClockHz; }
+  void kick_watchdog() override {}
+
+ private:
+  heli::RigParameters params_;
+  double Ts_, counts_per_rad_;
+  bool uart_;
+  heli::RigState x_{};
+  heli::MotorSignals u_{0, 0};
+  std::uint8_t injected_[256];
+  std::size_t injected_size_ = 0;
+};
+
+heli::fw::Firmware g_firmware;
+
+void print(const char* s) { heli::mps2::uart_puts(s); }
+void print_fixed(double v, int d) {
+  char b[40];
+  heli::rt::format_fixed(b, v, d);
+  print(b);
+}
+
+void send(SimBoard& board, heli::proto::Message m, std::uint16_t& seq) {
+  m.seq = seq++;
+  std::uint8_t frame[heli::proto::kMaxFrame];
+  board.inject(frame, heli::proto::encode_frame(m, frame, sizeof frame));
+}
+
+}  // namespace
+
+extern "C" void SysTick_Handler() { g_ticks = g_ticks + 1; }
+
+extern "C" void UART0_IRQHandler() {
+  while (heli::rt::reg32(heli::mps2::kUartState) & heli::mps2::kStateRxFull) {
+    const std::uint8_t byte = std::uint8_t(heli::rt::reg32(heli::mps2::kUartData));
+    if (std::uint16_t(g_rx.head - g_rx.tail) < sizeof g_rx.data) {
+      g_rx.data[g_rx.head % sizeof g_rx.data] = byte;
+      g_rx.head = std::uint16_t(g_rx.head + 1);
+    }
+  }
+  uart_pump_tx();
+  heli::rt::reg32(heli::mps2::kUartIntStatus) = 0xF;  // write 1 to clear
+}
+
+int main() {
+  char cmdline[128] = {};
+  const bool selftest = heli::mps2::cmdline(cmdline, sizeof cmdline) && std::strstr(cmdline, "selftest");
+  heli::mps2::uart_init(!selftest);
+
+  const heli::fw::FirmwareConfig config;
+  if (!g_firmware.configure(config)) {
+    print("configure failed\r\n");
+    return 2;
+  }
+  static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !selftest);
+  if (!selftest) {
+    heli::rt::nvic_enable(0, 1);
+    heli::rt::nvic_enable(1, 1);
+    heli::rt::nvic_enable(12, 1);
+  }
+  heli::rt::reg32(heli::rt::kSysTickRvr) = std::uint32_t(config.mpc.Ts * heli::mps2::kSysClockHz + 0.5) - 1;
+  heli::rt::reg32(heli::rt::kSysTickCvr) = 0;
+  heli::rt::reg32(heli::rt::kSysTickCsr) = 0x7;  // core clock, interrupt, enable
+
+  // Scripted host: arm in on-board MPC mode, then set-point steps; one set-point per tick keeps
+  // the link alive.
+  struct Phase {
+    double until, theta, psi;
+  };
+  const Phase script[] = {{4, 0.0, 0.0}, {12, 0.2, 0.0}, {20, 0.2, 0.5}};
+  const double duration = script[2].until;
+  std::uint16_t seq = 0;
+  std::uint32_t k = 0, handled = 0;
+  if (selftest) print("heli_qemu selftest: on-board MPC flying the RK4 rig\r\n   t   theta     psi   state\r\n");
+  for (;;) {
+    heli::rt::disable_irq();
+    while (g_ticks == handled) {
+      heli::rt::wfi();
+      heli::rt::enable_irq();
+      heli::rt::disable_irq();
+    }
+    handled = g_ticks;
+    heli::rt::enable_irq();
+
+    board.advance();
+    const double t = k * config.mpc.Ts;
+    if (selftest) {
+      heli::proto::Message m{};
+      if (k == 1) {
+        m.id = heli::proto::MsgId::arm;
+        m.arm.mode = heli::proto::Mode::onboard_mpc;
+        send(board, m, seq);
+      } else if (k > 1) {
+        const Phase* ph = &script[0];
+        while (t >= ph->until && ph < script + 2) ++ph;
+        m.id = heli::proto::MsgId::setpoint;
+        m.setpoint = {float(ph->theta), float(ph->psi)};
+        send(board, m, seq);
+      }
+    }
+    g_firmware.step(board);
+    ++k;
+    if (!selftest) continue;
+    if (k % 20 == 0) {
+      print_fixed(t, 1);
+      print("  ");
+      print_fixed(board.rig().theta, 4);
+      print("  ");
+      print_fixed(board.rig().psi, 4);
+      print("   ");
+      print_fixed(double(int(g_firmware.state())), 0);
+      print("\r\n");
+    }
+    if (t >= duration) {
+      const double e_theta = std::fabs(board.rig().theta - script[2].theta);
+      const double e_psi = std::fabs(board.rig().psi - script[2].psi);
+      const bool ok = g_firmware.state() == heli::proto::BoardState::running && e_theta < 0.03 && e_psi < 0.05;
+      print("final error theta ");
+      print_fixed(e_theta, 4);
+      print(" rad, psi ");
+      print_fixed(e_psi, 4);
+      print(" rad; stack used ");
+      print_fixed(double(heli::rt::stack_size_bytes() - heli::rt::stack_free_bytes()), 0);
+      print(ok ? " B\r\nRESULT: PASS\r\n" : " B\r\nRESULT: FAIL\r\n");
+      return ok ? 0 : 1;
+    }
+  }
+}
