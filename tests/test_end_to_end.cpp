@@ -74,6 +74,20 @@ TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
   EXPECT_NE(sim.out().find("(2.15)"), std::string::npos);
   EXPECT_NE(sim.out().find("recorded in " + dir + "/run"), std::string::npos);
+  // The run's report: Figure 2 as PNG and SVG, and the very step table the launcher printed.
+  EXPECT_GT(std::filesystem::file_size(dir + "/run/report.png"), 10000u);
+  EXPECT_NE(Process::slurp(dir + "/run/report.svg").find("<svg"), std::string::npos);
+  const std::string table = Process::slurp(dir + "/run/report.txt");
+  ASSERT_FALSE(table.empty());
+  EXPECT_NE(sim.out().find(table), std::string::npos) << table;
+}
+
+TEST(EndToEnd, TheReportRejectsAFolderThatIsNotARun) {
+  const std::string dir = test::make_test_dir("report");
+  Process report({"report", dir}, dir, "report");
+  ASSERT_TRUE(report.wait(30));
+  EXPECT_EQ(report.exit_code(), 2);
+  EXPECT_NE(report.err().find("is not a run folder"), std::string::npos) << report.err();
 }
 
 TEST(EndToEnd, KalmanFilterFliesARealisticRigWithNoiseLagAndMismatch) {
