@@ -11,7 +11,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   clang-14 libclang-rt-14-dev
-  gnuplot-nox
+  gnuplot-nox tmux
 )
 
 missing=()

@@ -37,3 +37,7 @@ heli_test(test_firmware_core heli_firmware_core)
 add_test(NAME firmware_cross_build
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/firmware_cross_build.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/firmware)
 set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200)
+
+# The live terminal view under tmux (send-keys / capture-pane).
+add_test(NAME monitor_live_view_under_tmux COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)
+set_tests_properties(monitor_live_view_under_tmux PROPERTIES TIMEOUT 120)

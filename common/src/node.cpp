@@ -53,7 +53,19 @@ PeerStates::PeerStates(Participant& participant)
 
 void PeerStates::poll() {
   msg::NodeState s;
-  while (reader_.take(s)) states_[s.node().to_string()] = static_cast<topics::NodeStateValue>(s.state());
+  while (reader_.take(s)) {
+    states_[s.node().to_string()] = static_cast<topics::NodeStateValue>(s.state());
+    details_[s.node().to_string()] = s.detail().to_string();
+  }
+}
+
+std::vector<std::string> PeerStates::describe() {
+  static const char* const names[] = {"starting", "ready", "running", "failsafe", "finished"};
+  poll();
+  std::vector<std::string> out;
+  for (const auto& [node, state] : states_)
+    out.push_back(node + ": " + names[int(state) < 5 ? int(state) : 0] + " (" + details_[node] + ")");
+  return out;
 }
 
 bool PeerStates::all_ready(const std::vector<std::string>& nodes) {

@@ -1,6 +1,9 @@
 #include "heli/monitor/monitor_node.hpp"
 
+#include <algorithm>
+#include <array>
 #include <filesystem>
+#include <functional>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -8,48 +11,77 @@
 
 #include "heli/common/node.hpp"
 #include "heli/monitor/csv_format.hpp"
+#include "heli/monitor/discovery.hpp"
+#include "heli/monitor/live_view.hpp"
+#include "heli/monitor/mcap_writer.hpp"
 
 namespace heli {
 namespace {
 
 using topics::NodeStateValue;
 
+// `--record PATH`: PATH ending in ".mcap" is that MCAP file alone; any other PATH is a folder of
+// CSV files plus PATH/run.mcap.
+bool is_mcap_path(const std::string& path) {
+  return path.size() > 5 && path.compare(path.size() - 5, 5, ".mcap") == 0;
+}
+std::string csv_dir_of(const std::string& record) { return is_mcap_path(record) ? std::string() : record; }
+std::string mcap_path_of(const std::string& record) {
+  return record.empty() || is_mcap_path(record) ? record : record + "/run.mcap";
+}
+
 // The part of a monitored topic that does not depend on its type.
 class Channel {
  public:
   virtual ~Channel() = default;
-  virtual int poll() = 0;  // takes all pending samples; returns how many
+  // Takes all pending samples; returns how many. A gap between two samples' source times longer
+  // than `deadline` (s, 0 = none) counts as a deadline miss.
+  virtual int poll(double deadline) = 0;
   virtual int writers() const = 0;
   virtual std::string latest() const = 0;
   virtual const char* name() const = 0;
   virtual void flush() = 0;
+  // Also writes every sample to `mcap` (receive times in s since `start`, for types without a stamp).
+  virtual void record_to(McapWriter& mcap, double start) = 0;
   long total = 0;
   long counted_at_last_report = 0;
+  long deadline_misses = 0;
 };
 
 template <class T>
 class TypedChannel : public Channel {
  public:
   TypedChannel(Participant& dds, const std::string& record_dir) : reader_(dds.reader<T>(ReaderHistory::all)) {
-    if (record_dir.empty()) return;
+    if (csv_dir_of(record_dir).empty()) return;
     std::string file = topics::Traits<T>::name;
     path_ = record_dir + "/" + file.substr(file.find('/') + 1) + ".csv";
   }
 
-  int poll() override {
+  int poll(double deadline) override {
     int n = 0;
-    while (reader_.take(sample_)) {
+    fdds::SampleInfo info;
+    while (reader_.take(sample_, info)) {
       ++n;
+      const double sent = info.source_timestamp.seconds() + info.source_timestamp.nanosec() * 1e-9;
+      if (has_sample_ && deadline > 0 && sent - last_sent_ > deadline) ++deadline_misses;
+      last_sent_ = sent;
       has_sample_ = true;
       if (!path_.empty()) record(sample_);
+      if (mcap_) mcap_->write(sample_, wall_seconds() - mcap_start_);
+      if (observe) observe(sample_);
     }
     total += n;
     return n;
   }
+  std::function<void(const T&)> observe;  // what the summary lines need from this topic
   int writers() const override { return reader_.matched(); }
   const char* name() const override { return topics::Traits<T>::name; }
   void flush() override {
     if (csv_.is_open()) csv_.flush();
+  }
+  void record_to(McapWriter& mcap, double start) override {
+    mcap_ = std::make_unique<McapTopic<T>>(mcap);
+    mcap_start_ = start;
   }
 
   // The file appears with the topic's first sample: a run folder lists what was published.
@@ -83,8 +115,27 @@ class TypedChannel : public Channel {
   mutable Reader<T> reader_;
   T sample_;
   bool has_sample_ = false;
+  double last_sent_ = 0;
   std::string path_;
   std::ofstream csv_;
+  std::unique_ptr<McapTopic<T>> mcap_;
+  double mcap_start_ = 0;
+};
+
+// heli/node_state into the MCAP file only (it has no CSV layout and no row in the table).
+class NodeStateRecorder {
+ public:
+  NodeStateRecorder(Participant& dds, McapWriter& mcap, double start)
+      : reader_(dds.reader<msg::NodeState>(ReaderHistory::all)), topic_(mcap), start_(start) {}
+  void poll() {
+    while (reader_.take(sample_)) topic_.write(sample_, wall_seconds() - start_);
+  }
+
+ private:
+  Reader<msg::NodeState> reader_;
+  McapTopic<msg::NodeState> topic_;
+  double start_;
+  msg::NodeState sample_;
 };
 
 class MonitorNode {
@@ -97,15 +148,46 @@ class MonitorNode {
         dds_(config.domain, name_),
         lifecycle_(dds_, name_, log_),
         peers_(dds_) {
-    if (!options.record_dir.empty()) std::filesystem::create_directories(options.record_dir);
+    dds_.set_listener(&discovery_);
+    if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
     channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(dds_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::StateEstimate>>(dds_, options.record_dir));
+    auto estimate = std::make_unique<TypedChannel<msg::StateEstimate>>(dds_, options.record_dir);
+    estimate->observe = [this](const msg::StateEstimate& e) {
+      char text[128];
+      std::snprintf(text, sizeof text, "innovation theta %+.2e rad, psi %+.2e rad; rates %+.4f, %+.4f rad/s",
+                    e.innovation_theta(), e.innovation_psi(), e.theta_dot(), e.psi_dot());
+      estimator_line_ = text;
+    };
+    channels_.push_back(std::move(estimate));
     channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(dds_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, options.record_dir));
+    auto status = std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, options.record_dir);
+    status->observe = [this](const msg::ControllerStatus& s) {
+      solve_times_[solve_count_++ % solve_times_.size()] = s.solve_time();
+      ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
+    };
+    channels_.push_back(std::move(status));
     channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(dds_, options.record_dir));
     channels_.push_back(std::make_unique<TypedChannel<msg::BoardTelemetry>>(dds_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::LinkStatus>>(dds_, options.record_dir));
+    auto link = std::make_unique<TypedChannel<msg::LinkStatus>>(dds_, options.record_dir);
+    link->observe = [this](const msg::LinkStatus& l) {
+      static const char* const states[] = {"disarmed", "armed", "running", "failsafe"};
+      char text[192];
+      std::snprintf(text, sizeof text, "%s, board %s (fault %d), frames ok %u bad %u, gaps %u, reconnects %u",
+                    l.connected() ? "connected" : "DISCONNECTED", l.board_state() < 4 ? states[l.board_state()] : "?",
+                    int(l.board_fault()), l.frames_ok(), l.frames_bad(), l.sequence_gaps(), l.reconnects());
+      link_line_ = text;
+    };
+    channels_.push_back(std::move(link));
     channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(dds_, options.record_dir));
+    if (options.live) live_ = std::make_unique<LiveView>();
+    if (const std::string mcap = mcap_path_of(options.record_dir); !mcap.empty()) {
+      const std::filesystem::path parent = std::filesystem::path(mcap).parent_path();
+      if (!parent.empty()) std::filesystem::create_directories(parent);
+      const double start = wall_seconds();
+      mcap_ = std::make_unique<McapWriter>(mcap);
+      for (auto& c : channels_) c->record_to(*mcap_, start);
+      node_states_ = std::make_unique<NodeStateRecorder>(dds_, *mcap_, start);
+    }
   }
 
   int run() {
@@ -117,7 +199,8 @@ class MonitorNode {
     while (!stop_requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
       if (poll_all() > 0) last_data = wall_seconds();
-      if (options_.live && wall_seconds() >= next_report) {
+      if (live_ && live_->quit_requested()) break;
+      if (live_ && wall_seconds() >= next_report) {
         report();
         next_report += options_.period;
       }
@@ -127,6 +210,7 @@ class MonitorNode {
     }
     poll_all();
     for (auto& c : channels_) c->flush();
+    finish_mcap();
     lifecycle_.set(NodeStateValue::finished, summary());
     return 0;
   }
@@ -152,22 +236,51 @@ class MonitorNode {
 
   int poll_all() {
     int n = 0;
-    for (auto& c : channels_) n += c->poll();
+    for (auto& c : channels_) n += c->poll(discovery_.of(c->name()).offered_deadline);
+    if (mcap_) {
+      node_states_->poll();
+      mcap_->poll();  // closes the chunk every 0.25 s: a killed recorder loses at most that
+    }
     return n;
   }
 
+  void finish_mcap() {
+    if (!mcap_) return;
+    node_states_->poll();
+    mcap_->finish();
+    log_->info("wrote {}: {} messages in {} chunks", mcap_->path(), mcap_->message_count(), mcap_->chunk_count());
+  }
+
   void report() {
-    std::ostringstream out;
-    out << "--- domain " << config_.domain << " ---\n";
+    std::vector<TopicRow> rows;
     for (auto& c : channels_) {
-      const double rate = double(c->total - c->counted_at_last_report) / options_.period;
+      const DiscoveryTracker::Endpoints e = discovery_.of(c->name());
+      rows.push_back({c->name(), c->writers(), e.readers, double(c->total - c->counted_at_last_report) / options_.period,
+                      c->deadline_misses, c->latest()});
       c->counted_at_last_report = c->total;
-      char line[96];
-      std::snprintf(line, sizeof line, "%-24s writers %d  %8.1f Hz  ", c->name(), c->writers(), rate);
-      out << line << c->latest() << '\n';
     }
-    std::fputs(out.str().c_str(), stdout);
-    std::fflush(stdout);
+    LiveSummary summary;
+    summary.domain = config_.domain;
+    summary.nodes = peers_.describe();
+    summary.controller = controller_line();
+    summary.estimator = estimator_line_;
+    summary.link = link_line_;
+    live_->draw(rows, summary);
+  }
+
+  // Solve-time statistics over the last samples, and how the QPs ended.
+  std::string controller_line() const {
+    const std::size_t n = std::min<std::size_t>(solve_count_, solve_times_.size());
+    if (n == 0) return "";
+    std::vector<double> t(solve_times_.begin(), solve_times_.begin() + long(n));
+    std::sort(t.begin(), t.end());
+    char text[192];
+    std::snprintf(text, sizeof text,
+                  "solve median %.2f us, p99 %.2f us, max %.2f us (last %zu); QPs optimal %ld, iteration limit %ld, "
+                  "infeasible %ld",
+                  t[n / 2] * 1e6, t[std::size_t(0.99 * double(n - 1))] * 1e6, t.back() * 1e6, n, qp_status_counts_[0],
+                  qp_status_counts_[1], qp_status_counts_[2]);
+    return text;
   }
 
   std::string summary() const {
@@ -180,9 +293,17 @@ class MonitorNode {
   MonitorOptions options_;
   std::string name_;
   std::shared_ptr<spdlog::logger> log_;
+  DiscoveryTracker discovery_;  // before dds_: it must outlive the participant that calls it
+  std::array<double, 256> solve_times_{};
+  std::size_t solve_count_ = 0;
+  long qp_status_counts_[4] = {};
+  std::string estimator_line_, link_line_;
+  std::unique_ptr<LiveView> live_;
   Participant dds_;
   NodeLifecycle lifecycle_;
   PeerStates peers_;
+  std::unique_ptr<McapWriter> mcap_;  // before the channels, which write to it
+  std::unique_ptr<NodeStateRecorder> node_states_;
   std::vector<std::unique_ptr<Channel>> channels_;
 };
 

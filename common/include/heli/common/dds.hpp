@@ -88,6 +88,9 @@ class Reader {
   // Takes the next valid sample; false when there is none.
   bool take(T& sample) {
     fdds::SampleInfo info;
+    return take(sample, info);
+  }
+  bool take(T& sample, fdds::SampleInfo& info) {
     while (reader_->take_next_sample(&sample, &info) == ReturnCode_t::RETCODE_OK)
       if (info.valid_data) return true;
     return false;
@@ -146,6 +149,9 @@ class Participant {
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
+
+  // Discovery callbacks (remote readers and writers appearing) go to `listener`.
+  void set_listener(fdds::DomainParticipantListener* listener) { participant_->set_listener(listener); }
 
   template <class T>
   Writer<T> writer(const QosOptions& options = {}) {

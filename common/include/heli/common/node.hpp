@@ -47,6 +47,8 @@ class PeerStates {
   // True once every named node has reported ready or running.
   bool all_ready(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
+  // "plant: running (lockstep, ...)" for every node seen.
+  std::vector<std::string> describe();
   // The node that drives the run (the plant, or the gateway for a board) has finished it.
   bool run_finished() {
     return reached("plant", topics::NodeStateValue::finished) || reached("gateway", topics::NodeStateValue::finished);
@@ -55,6 +57,7 @@ class PeerStates {
  private:
   Reader<msg::NodeState> reader_;
   std::map<std::string, topics::NodeStateValue> states_;
+  std::map<std::string, std::string> details_;
 };
 
 // Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
