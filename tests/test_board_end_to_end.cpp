@@ -7,57 +7,22 @@
 #include <regex>
 
 #include "heli/monitor/csv_table.hpp"
-#include "process_support.hpp"
+#include "e2e_support.hpp"
 
 namespace heli {
 namespace {
 
 using test::Process;
-
-std::string domain_config(const std::string& dir, int domain) {
-  return test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(domain) + "}\n");
-}
-
-double at(const CsvTable& table, const std::string& column, double t) {
-  const auto& stamp = table.column("stamp");
-  const auto& values = table.column(column);
-  double v = NAN;
-  for (std::size_t i = 0; i < stamp.size() && stamp[i] <= t + 1e-9; ++i) v = values[i];
-  return v;
-}
+using test::at;
+using test::child_with_role;
+using test::domain_config;
+using test::expect_commands_within_limits;
 
 void expect_two_step_tracked(const CsvTable& measured) {
   EXPECT_LT(std::abs(at(measured, "theta", 16.95) - 0.2), 0.005);
   EXPECT_LT(std::abs(at(measured, "theta", 31.95)), 0.005);
   EXPECT_LT(std::abs(at(measured, "psi", 46.95) - 0.3), 0.005);
   EXPECT_LT(std::abs(at(measured, "psi", 60.0)), 0.005);
-}
-
-void expect_within_limits(const CsvTable& commands) {
-  for (const char* u : {"vm_pitch", "vm_yaw"})
-    for (double v : commands.column(u)) {
-      EXPECT_GE(v, 0.0);
-      EXPECT_LE(v, 100.0);
-    }
-  for (const char* du : {"du_pitch", "du_yaw"})
-    for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-4);
-}
-
-pid_t child_with_role(pid_t parent, const std::string& role) {
-  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream stat(entry.path() / "stat");
-    std::string pid, comm, state;
-    pid_t ppid = 0;
-    stat >> pid >> comm >> state >> ppid;
-    if (ppid != parent) continue;
-    const std::string cmdline = Process::slurp(entry.path() / "cmdline");
-    const auto first_end = cmdline.find('\0');
-    if (first_end != std::string::npos && cmdline.compare(first_end + 1, role.size() + 1, role + std::string(1, '\0')) == 0)
-      return std::stoi(name);
-  }
-  return -1;
 }
 
 double logged_time(const std::string& log, const std::string& pattern) {
@@ -72,7 +37,7 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
   ASSERT_TRUE(sim.wait(120));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
-  expect_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+  expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
   EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
 }
 
@@ -85,7 +50,7 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
   const CsvTable telemetry = CsvTable::read(dir + "/run/board_telemetry.csv");
-  expect_within_limits(telemetry);
+  expect_commands_within_limits(telemetry);
   for (double status : telemetry.column("qp_status")) EXPECT_EQ(status, 0.0);
   EXPECT_FALSE(std::filesystem::exists(dir + "/run/actuator_command.csv")) << "the host controller ran";
 }
@@ -143,8 +108,10 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   for (std::size_t i = 0; i < stamp.size(); ++i)
     if (stamp[i] > last_command && measured.column("vm_pitch")[i] == 0 && std::isnan(off_at)) off_at = stamp[i];
   ASSERT_FALSE(std::isnan(off_at)) << board.err();
-  // A measurement reports the signal applied over the sample before it: one sample of lag.
-  EXPECT_LE(off_at - last_command, 0.2 + 0.05 + 1e-6) << board.err();
+  // The board applies a command at the tick after the sample it answers (+Ts), cuts the motors
+  // 200 ms after the last one arrived, and a measurement reports the signal of the sample before
+  // it (+Ts): the zero shows at most 200 ms + 2 Ts after the last command's stamp.
+  EXPECT_LE(off_at - last_command, 0.2 + 2 * 0.05 + 1e-6) << board.err();
   for (std::size_t i = 0; i < stamp.size(); ++i)
     if (stamp[i] >= off_at) EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
 }

@@ -7,53 +7,16 @@
 
 #include "heli/controller/qp_file.hpp"
 #include "heli/monitor/csv_table.hpp"
-#include "process_support.hpp"
+#include "e2e_support.hpp"
 
 namespace heli {
 namespace {
 
 using test::Process;
-
-std::string domain_config(const std::string& dir, int domain, const std::string& extra = "") {
-  return test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(domain) + "}\n" + extra);
-}
-
-// The value of `column` at the last row with stamp <= t.
-double at(const CsvTable& table, const std::string& column, double t) {
-  const auto& stamp = table.column("stamp");
-  const auto& values = table.column(column);
-  double v = NAN;
-  for (std::size_t i = 0; i < stamp.size() && stamp[i] <= t + 1e-9; ++i) v = values[i];
-  return v;
-}
-
-void expect_commands_within_limits(const CsvTable& commands) {
-  for (const char* u : {"vm_pitch", "vm_yaw"})
-    for (double v : commands.column(u)) {
-      EXPECT_GE(v, 0.0);
-      EXPECT_LE(v, 100.0);
-    }
-  for (const char* du : {"du_pitch", "du_yaw"})
-    for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-9);
-}
-
-// Children of `parent` whose first argument is `role` (the launcher's nodes).
-pid_t child_with_role(pid_t parent, const std::string& role) {
-  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename();
-    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
-    std::ifstream stat(entry.path() / "stat");
-    std::string pid, comm, state;
-    pid_t ppid = 0;
-    stat >> pid >> comm >> state >> ppid;
-    if (ppid != parent) continue;
-    std::string cmdline = Process::slurp(entry.path() / "cmdline");
-    const auto first_end = cmdline.find('\0');
-    if (first_end == std::string::npos) continue;
-    if (cmdline.compare(first_end + 1, role.size() + 1, role + std::string(1, '\0')) == 0) return std::stoi(name);
-  }
-  return -1;
-}
+using test::at;
+using test::child_with_role;
+using test::domain_config;
+using test::expect_commands_within_limits;
 
 TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   const std::string dir = test::make_test_dir("sim");

@@ -84,4 +84,16 @@ bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) 
   return it != states_.end() && it->second == state;
 }
 
+void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
+                         const std::string& input, const std::string& consequence) {
+  if (lifecycle.state() != topics::NodeStateValue::running) return;
+  const double silence = wall_seconds() - last_input;
+  if (silence <= timeout) return;
+  if (peers.run_finished())
+    lifecycle.set(topics::NodeStateValue::finished, "the run is over");
+  else
+    lifecycle.set(topics::NodeStateValue::failsafe,
+                  "no " + input + " for " + std::to_string(int(silence * 1000)) + " ms: " + consequence);
+}
+
 }  // namespace heli

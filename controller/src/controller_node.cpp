@@ -152,14 +152,7 @@ class ControllerNode {
   // Without fresh estimates the controller must not act on stale state: it stops commanding,
   // and the plant's command timeout turns the motors off.
   void watch_silence() {
-    if (lifecycle_.state() != NodeStateValue::running) return;
-    const double silence = wall_seconds() - last_estimate_wall_;
-    if (silence <= config_.estimate_timeout) return;
-    if (peers_.run_finished())
-      lifecycle_.set(NodeStateValue::finished, "the run is over");
-    else
-      lifecycle_.set(NodeStateValue::failsafe,
-                     "no estimate for " + std::to_string(int(silence * 1000)) + " ms: stopped commanding");
+    watch_input_silence(lifecycle_, peers_, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding");
   }
 
   const Config& config_;

@@ -110,14 +110,7 @@ class EstimatorNode {
   // Stale state must not reach the controller: when measurements stop, so do the estimates
   // (the controller then stops commanding and the plant turns the motors off).
   void watch_silence() {
-    if (lifecycle_.state() != NodeStateValue::running) return;
-    const double silence = wall_seconds() - last_measurement_wall_;
-    if (silence <= config_.estimate_timeout) return;
-    if (peers_.run_finished())
-      lifecycle_.set(NodeStateValue::finished, "the run is over");
-    else
-      lifecycle_.set(NodeStateValue::failsafe,
-                     "no measurement for " + std::to_string(int(silence * 1000)) + " ms: no estimates");
+    watch_input_silence(lifecycle_, peers_, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates");
   }
 
   const Config& config_;

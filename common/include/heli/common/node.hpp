@@ -60,6 +60,12 @@ class PeerStates {
   std::map<std::string, std::string> details_;
 };
 
+// A running node whose input went silent for longer than `timeout` (wall seconds since
+// `last_input`) leaves running: finished if the run is over, else failsafe with the reason
+// "no <input> for N ms: <consequence>".
+void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
+                         const std::string& input, const std::string& consequence);
+
 // Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
 // passes; false on stop or timeout.
 template <class Predicate>
