@@ -8,11 +8,15 @@ packages=(
   libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools libssl-dev
   libeigen3-dev libbullet-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
+  libwebsocketpp-dev libasio-dev nodejs
   libgtest-dev libgmock-dev libbenchmark-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   clang-14 libclang-rt-14-dev
   gnuplot-nox tmux
 )
+# npm (the Foxglove client of the bridge test): Debian's package, unless a nodejs that bundles npm
+# is already installed (it would conflict with Debian's npm).
+command -v npm >/dev/null 2>&1 || packages+=(npm)
 
 missing=()
 for p in "${packages[@]}"; do

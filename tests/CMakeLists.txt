@@ -41,3 +41,28 @@ set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200)
 # The live terminal view under tmux (send-keys / capture-pane).
 add_test(NAME monitor_live_view_under_tmux COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)
 set_tests_properties(monitor_live_view_under_tmux PROPERTIES TIMEOUT 120)
+
+# `heli bridge` against the real Foxglove client: npm installs @foxglove/ws-protocol and the
+# omgidl CDR reader into a build-tree copy of tests/js_bridge (fixture), then a real-time sim on
+# dds domain 71 is served on port 18765 and checked from Node.
+set(HELI_JS_BRIDGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/js_bridge)
+add_test(NAME bridge_js_npm_install
+         COMMAND bash -c "mkdir -p '${HELI_JS_BRIDGE_DIR}' && cp '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/package.json' '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/check_bridge.mjs' '${HELI_JS_BRIDGE_DIR}/' && cd '${HELI_JS_BRIDGE_DIR}' && npm install --no-audit --no-fund --no-package-lock --loglevel=error")
+set_tests_properties(bridge_js_npm_install PROPERTIES FIXTURES_SETUP heli_js_bridge TIMEOUT 300)
+add_test(NAME bridge_js_foxglove_client
+         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/run_bridge_check.sh $<TARGET_FILE:heli> ${HELI_JS_BRIDGE_DIR} 18765 71)
+set_tests_properties(bridge_js_foxglove_client PROPERTIES FIXTURES_REQUIRED heli_js_bridge TIMEOUT 120)
+
+# MCAP recording and replay, read back with third-party readers from npm (tests/js): the npm
+# install is a fixture; the sim's run.mcap against its CSVs; a replay recorded again; a recorder
+# killed (SIGKILL: every complete chunk readable) or interrupted (SIGINT: a complete, indexed file).
+set(HELI_MCAP_JS ${CMAKE_CURRENT_BINARY_DIR}/mcap_js)
+set(HELI_MCAP_WORK ${CMAKE_CURRENT_BINARY_DIR}/mcap_work)
+add_test(NAME mcap_npm_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh setup ${CMAKE_CURRENT_SOURCE_DIR}/js ${HELI_MCAP_JS})
+set_tests_properties(mcap_npm_install PROPERTIES FIXTURES_SETUP heli_mcap_js TIMEOUT 300)
+add_test(NAME mcap_sim_record COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh sim $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/sim 61)
+add_test(NAME mcap_replay COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh replay $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/replay 64)
+add_test(NAME mcap_recorder_killed COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/killed 62 KILL)
+add_test(NAME mcap_recorder_interrupted COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/interrupted 63 INT)
+set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recorder_interrupted
+                     PROPERTIES FIXTURES_REQUIRED heli_mcap_js TIMEOUT 120)

@@ -9,9 +9,11 @@
 #include "heli/estimator/estimator_node.hpp"
 #include "heli/firmware/virtual_board.hpp"
 #include "heli/gateway/gateway.hpp"
+#include "heli/monitor/foxglove_bridge.hpp"
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
 #include "qp_tool.hpp"
+#include "replay.hpp"
 #include "report.hpp"
 #include "setpoint_source.hpp"
 #include "sim_launcher.hpp"
@@ -68,7 +70,7 @@ int main(int argc, char** argv) {
   auto* lockstep = sim->add_flag("--lockstep", "advance only when the command arrived (deterministic; default)");
   auto* realtime = sim->add_flag("--realtime", "run on the wall clock, as on the rig");
   lockstep->excludes(realtime);
-  sim->add_option("--record", sim_options.record_dir, "run folder for the CSV recording (default heli-runs/<date-time>)");
+  sim->add_option("--record", sim_options.record_dir, "run folder for the recording: CSV per topic and run.mcap (default heli-runs/<date-time>)");
   std::string rig = "sim", sim_mode = "host";
   sim->add_option("--rig", rig, "sim: the Bullet plant; virtual: the firmware on a virtual board behind a pty; board: the real board")
       ->check(CLI::IsMember({"sim", "virtual", "board"}));
@@ -112,11 +114,23 @@ int main(int argc, char** argv) {
   heli::MonitorOptions monitor_options;
   bool quiet = false;
   add_common(monitor, common);
-  monitor->add_option("--record", monitor_options.record_dir, "write one CSV per topic into this folder");
+  monitor->add_option("--record", monitor_options.record_dir, "write one CSV per topic and run.mcap into this folder, or only this file if it ends in .mcap");
   monitor->add_flag("--quiet", quiet, "do not print the live table");
   monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
   std::string wait_topics;
   monitor->add_option("--wait-for-topics", wait_topics, "comma-separated topics (without heli/) that must have a writer before it is ready");
+
+  auto* bridge = app.add_subcommand("bridge", "serve every heli topic live to Foxglove (WebSocket, foxglove.websocket.v1)");
+  heli::BridgeOptions bridge_options;
+  add_common(bridge, common);
+  bridge->add_option("--bind", bridge_options.bind, "address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)");
+  bridge->add_option("--port", bridge_options.port, "TCP port (default 8765; 0: any free port)")->check(CLI::Range(0, 65535));
+
+  auto* replay = app.add_subcommand("replay", "republish a recorded MCAP file on its topics at the recorded speed");
+  heli::ReplayOptions replay_options;
+  add_common(replay, common);
+  replay->add_option("FILE", replay_options.file, "MCAP file written by heli monitor --record or heli sim")->required();
+  replay->add_option("--rate", replay_options.rate, "speed: 2 = twice as fast, 0 = as fast as possible (default 1)");
 
   auto* board_sim = app.add_subcommand("board-sim", "the firmware on a virtual board: nonlinear plant, UART on a pseudo-terminal");
   heli::BoardSimOptions board_options;
@@ -184,7 +198,9 @@ int main(int argc, char** argv) {
     if (*estimator) return heli::run_estimator_node(c, {});
     if (*controller) return heli::run_controller_node(c, controller_options);
     if (*scenario) return heli::run_scenario_source(c, scenario_of(scenario_path, c));
+    if (*replay) return heli::run_replay(c, replay_options);
     if (*board_sim) return heli::run_board_sim(c, board_options);
+    if (*bridge) return heli::run_foxglove_bridge(c, bridge_options);
     if (*gateway) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
       gateway_options.wait_for = split(gateway_wait);
