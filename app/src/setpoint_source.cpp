@@ -18,15 +18,13 @@ msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t 
 }  // namespace
 
 int run_scenario_source(const Config& config, const Scenario& scenario) {
-  auto log = node_logger("setpoints");
-  Participant dds(config.domain, "setpoints");
-  NodeLifecycle lifecycle(dds, "setpoints", log);
-  Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
+  NodeContext node(config.domain, "setpoints");
+  Writer<msg::SetPoint> writer = node.dds.writer<msg::SetPoint>();
   for (std::size_t i = 0; i < scenario.steps.size(); ++i) {
     const ScenarioStep& s = scenario.steps[i];
     writer.write(make_setpoint(s.t, s.theta, s.psi, i, scenario.steps.size()));
   }
-  lifecycle.set(topics::NodeStateValue::ready, std::to_string(scenario.steps.size()) + " set-points over " +
+  node.lifecycle.set(topics::NodeStateValue::ready, std::to_string(scenario.steps.size()) + " set-points over " +
                                                    std::to_string(scenario.duration) + " s");
   while (!stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   return 0;

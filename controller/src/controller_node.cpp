@@ -19,14 +19,11 @@ class ControllerNode {
   ControllerNode(const Config& config, const ControllerNodeOptions& options)
       : config_(config),
         options_(options),
-        log_(node_logger("controller")),
-        dds_(config.domain, "controller"),
-        lifecycle_(dds_, "controller", log_),
-        peers_(dds_),
-        estimate_reader_(dds_.reader<msg::StateEstimate>(ReaderHistory::latest)),
-        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)),
-        command_writer_(dds_.writer<msg::ActuatorCommand>({config.command_timeout})),
-        status_writer_(dds_.writer<msg::ControllerStatus>()) {
+        node_(config.domain, "controller"),
+        estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
+        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
+        command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
+        status_writer_(node_.dds.writer<msg::ControllerStatus>()) {
     const IncrementalModel model = incremental_model(zoh_discretize(continuous_model(config.model), config.mpc.Ts));
     if (!mpc_.configure(model, config.mpc))
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
@@ -44,12 +41,12 @@ class ControllerNode {
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
-      log_->error("not ready within {} s (estimate writers {}, command readers {}, set-point schedule {})",
+      node_.log->error("not ready within {} s (estimate writers {}, command readers {}, set-point schedule {})",
                   options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
                   schedule_.complete() ? "complete" : "incomplete");
       return 1;
     }
-    lifecycle_.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
+    node_.lifecycle.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
                                               " m=" + std::to_string(config_.mpc.control_horizon) + ", " +
                                               std::to_string(schedule_.pending()) + " set-points scheduled");
     estimate_reader_.on_data([this] {
@@ -77,11 +74,11 @@ class ControllerNode {
                                   ? check_setpoint(s.theta(), s.psi(), config_.setpoints)
                                   : "stamp " + std::to_string(s.stamp()) + " is not a finite time >= 0";
       if (!why.empty()) {
-        log_->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
+        node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
         continue;
       }
       if (!schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count()))
-        log_->error("rejected set-point at t = {} s: {} set-points pending already", s.stamp(),
+        node_.log->error("rejected set-point at t = {} s: {} set-points pending already", s.stamp(),
                     SetpointSchedule::kCapacity);
     }
   }
@@ -90,13 +87,13 @@ class ControllerNode {
     const double x[kStates] = {e.theta(), e.psi(), e.theta_dot(), e.psi_dot()};
     for (double v : x) {
       if (std::isfinite(v)) continue;
-      log_->error("estimate k={} is not finite: no command for it", e.k());
+      node_.log->error("estimate k={} is not finite: no command for it", e.k());
       return;
     }
     if (have_previous_ && e.k() <= last_k_) return;  // older than what was already answered
     last_estimate_wall_ = wall_seconds();
-    if (lifecycle_.state() != NodeStateValue::running)
-      lifecycle_.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()));
+    if (node_.lifecycle.state() != NodeStateValue::running)
+      node_.lifecycle.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()));
 
     const auto started = std::chrono::steady_clock::now();
     Eigen::Matrix<double, kStates, 1> state(x[0], x[1], x[2], x[3]);
@@ -110,7 +107,7 @@ class ControllerNode {
 
     publish(e, xi, ysp, step, solve_time);
     if (step.status != QpStatus::optimal)
-      log_->warn("k={}: QP {} after {} iterations: holding u(k-1)", e.k(), to_string(step.status), step.iterations);
+      node_.log->warn("k={}: QP {} after {} iterations: holding u(k-1)", e.k(), to_string(step.status), step.iterations);
     u_prev_ = step.u;
     x_prev_ = state;
     last_k_ = e.k();
@@ -152,12 +149,11 @@ class ControllerNode {
   // Without fresh estimates the controller must not act on stale state: it stops commanding,
   // and the plant's command timeout turns the motors off.
   void watch_silence() {
-    watch_input_silence(lifecycle_, peers_, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding");
+    watch_input_silence(node_.lifecycle, node_.peers, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding");
   }
 
   const Config& config_;
   ControllerNodeOptions options_;
-  std::shared_ptr<spdlog::logger> log_;
   Mpc mpc_;
   SetpointSchedule schedule_;
   Mpc::Input u_prev_;
@@ -165,9 +161,7 @@ class ControllerNode {
   std::uint32_t last_k_ = 0;
   bool have_previous_ = false;
   double last_estimate_wall_ = 0;
-  Participant dds_;
-  NodeLifecycle lifecycle_;
-  PeerStates peers_;
+  NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;
   Reader<msg::SetPoint> setpoint_reader_;
   Writer<msg::ActuatorCommand> command_writer_;

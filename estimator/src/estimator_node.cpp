@@ -51,24 +51,21 @@ class EstimatorNode {
   EstimatorNode(const Config& config, const EstimatorNodeOptions& options)
       : config_(config),
         options_(options),
-        log_(node_logger("estimator")),
         estimator_(config),
-        dds_(config.domain, "estimator"),
-        lifecycle_(dds_, "estimator", log_),
-        peers_(dds_),
-        measurement_reader_(dds_.reader<msg::Measurement>(ReaderHistory::latest)),
-        estimate_writer_(dds_.writer<msg::StateEstimate>({config.estimate_timeout})) {
+        node_(config.domain, "estimator"),
+        measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
+        estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {
   }
 
   int run() {
     if (!wait_until([&] { return measurement_reader_.matched() > 0 && estimate_writer_.matched() > 0; },
                     options_.startup_timeout)) {
       if (stop_requested()) return 0;
-      log_->error("no plant and controller within {} s (measurement writers {}, estimate readers {})",
+      node_.log->error("no plant and controller within {} s (measurement writers {}, estimate readers {})",
                   options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched());
       return 1;
     }
-    lifecycle_.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
+    node_.lifecycle.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
     measurement_reader_.on_data([this] {
       std::lock_guard<std::mutex> lock(mutex_);
       msg::Measurement m;
@@ -88,11 +85,11 @@ class EstimatorNode {
   void handle(const msg::Measurement& m) {
     if (!std::isfinite(m.theta()) || !std::isfinite(m.psi()) || !std::isfinite(m.vm_pitch()) ||
         !std::isfinite(m.vm_yaw())) {
-      log_->error("measurement k={} is not finite (theta {}, psi {}): no estimate for it", m.k(), m.theta(), m.psi());
+      node_.log->error("measurement k={} is not finite (theta {}, psi {}): no estimate for it", m.k(), m.theta(), m.psi());
       return;
     }
-    if (lifecycle_.state() != NodeStateValue::running)
-      lifecycle_.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()));
+    if (node_.lifecycle.state() != NodeStateValue::running)
+      node_.lifecycle.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()));
     last_measurement_wall_ = wall_seconds();
     const Estimate<double>& e = estimator_.update(Output(m.theta(), m.psi()), Input(m.vm_pitch(), m.vm_yaw()));
     msg::StateEstimate out;
@@ -110,16 +107,13 @@ class EstimatorNode {
   // Stale state must not reach the controller: when measurements stop, so do the estimates
   // (the controller then stops commanding and the plant turns the motors off).
   void watch_silence() {
-    watch_input_silence(lifecycle_, peers_, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates");
+    watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates");
   }
 
   const Config& config_;
   EstimatorNodeOptions options_;
-  std::shared_ptr<spdlog::logger> log_;
   StateEstimator estimator_;
-  Participant dds_;
-  NodeLifecycle lifecycle_;
-  PeerStates peers_;
+  NodeContext node_;
   Reader<msg::Measurement> measurement_reader_;
   Writer<msg::StateEstimate> estimate_writer_;
   std::mutex mutex_;  // the receive thread handles samples, the main thread watches for silence

@@ -38,15 +38,12 @@ class Gateway {
   Gateway(const Config& config, const GatewayOptions& options)
       : config_(config),
         options_(options),
-        log_(node_logger("gateway")),
-        dds_(config.domain, "gateway"),
-        lifecycle_(dds_, "gateway", log_),
-        peers_(dds_),
-        measurement_writer_(dds_.writer<msg::Measurement>({config.estimate_timeout})),
-        telemetry_writer_(dds_.writer<msg::BoardTelemetry>()),
-        link_writer_(dds_.writer<msg::LinkStatus>()),
-        command_reader_(dds_.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
-        setpoint_reader_(dds_.reader<msg::SetPoint>(ReaderHistory::all)) {
+        node_(config.domain, "gateway"),
+        measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
+        telemetry_writer_(node_.dds.writer<msg::BoardTelemetry>()),
+        link_writer_(node_.dds.writer<msg::LinkStatus>()),
+        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
+        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)) {
     publish_latency_.reserve(1 << 16);
   }
 
@@ -58,17 +55,17 @@ class Gateway {
         [&] {
           service_serial(0.0);
           return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
-                 peers_.all_ready(options_.wait_for);
+                 node_.peers.all_ready(options_.wait_for);
         },
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
-      log_->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}", options_.startup_timeout,
+      node_.log->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}", options_.startup_timeout,
                   options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(), command_reader_.matched());
       return 1;
     }
     arm();
-    lifecycle_.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " + options_.port);
+    node_.lifecycle.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " + options_.port);
     last_command_wall_ = wall_seconds();
     double last_heartbeat = 0, last_link_status = 0;
     while (!stop_requested() && !finished()) {
@@ -81,10 +78,10 @@ class Gateway {
         last_heartbeat = now;
       }
       if (host && armed_ && now - last_command_wall_ > config_.command_timeout) {
-        log_->warn("no command from the controller for {} ms: disarming the board", int((now - last_command_wall_) * 1000));
+        node_.log->warn("no command from the controller for {} ms: disarming the board", int((now - last_command_wall_) * 1000));
         send_simple(proto::MsgId::disarm);
         armed_ = false;
-        lifecycle_.set(NodeStateValue::failsafe, "controller silent: board disarmed");
+        node_.lifecycle.set(NodeStateValue::failsafe, "controller silent: board disarmed");
       }
       if (now - last_link_status >= 1.0) {
         publish_link_status();
@@ -94,7 +91,7 @@ class Gateway {
     send_simple(proto::MsgId::disarm);
     publish_link_status();
     measurement_writer_.wait_acknowledged(2.0);
-    lifecycle_.set(NodeStateValue::finished, "board disarmed; frames ok " + std::to_string(decoder_.counters().frames_ok) +
+    node_.lifecycle.set(NodeStateValue::finished, "board disarmed; frames ok " + std::to_string(decoder_.counters().frames_ok) +
                                                  ", bad " + std::to_string(decoder_.counters().bad()) + "; " +
                                                  latency_summary());
     return 0;
@@ -147,13 +144,13 @@ class Gateway {
     std::string error;
     fd_ = open_serial(options_.port, options_.baud, error);
     if (fd_ < 0) {
-      if (error != last_error_) log_->warn("cannot open {}: {} (retrying every 0.25 s)", options_.port, error);
+      if (error != last_error_) node_.log->warn("cannot open {}: {} (retrying every 0.25 s)", options_.port, error);
       last_error_ = error;
       return false;
     }
     last_error_.clear();
     ++reconnects_;
-    log_->info("serial link up on {}", options_.port);
+    node_.log->info("serial link up on {}", options_.port);
     publish_link_status();
     return true;
   }
@@ -162,7 +159,7 @@ class Gateway {
     if (fd_ < 0) return;
     ::close(fd_);
     fd_ = -1;
-    if (!why.empty()) log_->warn("serial link down: {}", why);
+    if (!why.empty()) node_.log->warn("serial link down: {}", why);
     publish_link_status();
   }
 
@@ -208,7 +205,7 @@ class Gateway {
       case proto::MsgId::status:
         if (m.status.state != board_state_ || m.status.fault != board_fault_) {
           const auto level = m.status.state == proto::BoardState::failsafe ? spdlog::level::warn : spdlog::level::info;
-          log_->log(level, "board state {} (fault {})", int(m.status.state), int(m.status.fault));
+          node_.log->log(level, "board state {} (fault {})", int(m.status.state), int(m.status.fault));
         }
         board_state_ = m.status.state;
         board_mode_ = m.status.mode;
@@ -240,7 +237,7 @@ class Gateway {
     while (setpoint_reader_.take(s)) {
       const std::string why = check_setpoint(s.theta(), s.psi(), config_.setpoints);
       if (!why.empty() || !std::isfinite(s.stamp())) {
-        log_->error("rejected set-point (theta {}, psi {}): {}", s.theta(), s.psi(), why.empty() ? "bad stamp" : why);
+        node_.log->error("rejected set-point (theta {}, psi {}): {}", s.theta(), s.psi(), why.empty() ? "bad stamp" : why);
         continue;
       }
       schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count());
@@ -285,7 +282,6 @@ class Gateway {
 
   const Config& config_;
   GatewayOptions options_;
-  std::shared_ptr<spdlog::logger> log_;
   int fd_ = -1;
   double next_attempt_ = 0;
   std::string last_error_;
@@ -304,9 +300,7 @@ class Gateway {
   long setpoint_sent_for_k_ = -1;
   double read_at_ = 0;
   std::vector<double> publish_latency_ = std::vector<double>();
-  Participant dds_;
-  NodeLifecycle lifecycle_;
-  PeerStates peers_;
+  NodeContext node_;
   Writer<msg::Measurement> measurement_writer_;
   Writer<msg::BoardTelemetry> telemetry_writer_;
   Writer<msg::LinkStatus> link_writer_;

@@ -144,14 +144,11 @@ class MonitorNode {
       : config_(config),
         options_(options),
         name_(options.record_dir.empty() ? "monitor" : "recorder"),
-        log_(node_logger(name_)),
-        dds_(config.domain, name_),
-        lifecycle_(dds_, name_, log_),
-        peers_(dds_) {
-    dds_.set_listener(&discovery_);
+        node_(config.domain, name_) {
+    node_.dds.set_listener(&discovery_);
     if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
-    channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(dds_, options.record_dir));
-    auto estimate = std::make_unique<TypedChannel<msg::StateEstimate>>(dds_, options.record_dir);
+    channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(node_.dds, options.record_dir));
+    auto estimate = std::make_unique<TypedChannel<msg::StateEstimate>>(node_.dds, options.record_dir);
     estimate->observe = [this](const msg::StateEstimate& e) {
       char text[128];
       std::snprintf(text, sizeof text, "innovation theta %+.2e rad, psi %+.2e rad; rates %+.4f, %+.4f rad/s",
@@ -159,16 +156,16 @@ class MonitorNode {
       estimator_line_ = text;
     };
     channels_.push_back(std::move(estimate));
-    channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(dds_, options.record_dir));
-    auto status = std::make_unique<TypedChannel<msg::ControllerStatus>>(dds_, options.record_dir);
+    channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(node_.dds, options.record_dir));
+    auto status = std::make_unique<TypedChannel<msg::ControllerStatus>>(node_.dds, options.record_dir);
     status->observe = [this](const msg::ControllerStatus& s) {
       solve_times_[solve_count_++ % solve_times_.size()] = s.solve_time();
       ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
     };
     channels_.push_back(std::move(status));
-    channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(dds_, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::BoardTelemetry>>(dds_, options.record_dir));
-    auto link = std::make_unique<TypedChannel<msg::LinkStatus>>(dds_, options.record_dir);
+    channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(node_.dds, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::BoardTelemetry>>(node_.dds, options.record_dir));
+    auto link = std::make_unique<TypedChannel<msg::LinkStatus>>(node_.dds, options.record_dir);
     link->observe = [this](const msg::LinkStatus& l) {
       static const char* const states[] = {"disarmed", "armed", "running", "failsafe"};
       char text[192];
@@ -178,7 +175,7 @@ class MonitorNode {
       link_line_ = text;
     };
     channels_.push_back(std::move(link));
-    channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(dds_, options.record_dir));
+    channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(node_.dds, options.record_dir));
     if (options.live) live_ = std::make_unique<LiveView>();
     if (const std::string mcap = mcap_path_of(options.record_dir); !mcap.empty()) {
       const std::filesystem::path parent = std::filesystem::path(mcap).parent_path();
@@ -186,13 +183,13 @@ class MonitorNode {
       const double start = wall_seconds();
       mcap_ = std::make_unique<McapWriter>(mcap);
       for (auto& c : channels_) c->record_to(*mcap_, start);
-      node_states_ = std::make_unique<NodeStateRecorder>(dds_, *mcap_, start);
+      node_states_ = std::make_unique<NodeStateRecorder>(node_.dds, *mcap_, start);
     }
   }
 
   int run() {
     if (!options_.wait_for_topics.empty() && !wait_for_writers()) return stop_requested() ? 0 : 1;
-    lifecycle_.set(NodeStateValue::ready, options_.record_dir.empty() ? "watching" : "recording to " + options_.record_dir);
+    node_.lifecycle.set(NodeStateValue::ready, options_.record_dir.empty() ? "watching" : "recording to " + options_.record_dir);
     double next_report = wall_seconds() + options_.period, last_data = wall_seconds();
     // Polled in batches, not woken per sample: the readers keep every sample, and a wake-up per
     // sample would take CPU from the loop being watched.
@@ -205,13 +202,13 @@ class MonitorNode {
         next_report += options_.period;
       }
       // The plant's last samples may still be in flight when it reports finished.
-      if (options_.until_finished && peers_.run_finished() && wall_seconds() - last_data > 0.3)
+      if (options_.until_finished && node_.peers.run_finished() && wall_seconds() - last_data > 0.3)
         break;
     }
     poll_all();
     for (auto& c : channels_) c->flush();
     finish_mcap();
-    lifecycle_.set(NodeStateValue::finished, summary());
+    node_.lifecycle.set(NodeStateValue::finished, summary());
     return 0;
   }
 
@@ -224,7 +221,7 @@ class MonitorNode {
           return true;
         },
         options_.startup_timeout);
-    if (!ok && !stop_requested()) log_->error("not every topic had a writer within {} s", options_.startup_timeout);
+    if (!ok && !stop_requested()) node_.log->error("not every topic had a writer within {} s", options_.startup_timeout);
     return ok;
   }
 
@@ -248,7 +245,7 @@ class MonitorNode {
     if (!mcap_) return;
     node_states_->poll();
     mcap_->finish();
-    log_->info("wrote {}: {} messages in {} chunks", mcap_->path(), mcap_->message_count(), mcap_->chunk_count());
+    node_.log->info("wrote {}: {} messages in {} chunks", mcap_->path(), mcap_->message_count(), mcap_->chunk_count());
   }
 
   void report() {
@@ -261,7 +258,7 @@ class MonitorNode {
     }
     LiveSummary summary;
     summary.domain = config_.domain;
-    summary.nodes = peers_.describe();
+    summary.nodes = node_.peers.describe();
     summary.controller = controller_line();
     summary.estimator = estimator_line_;
     summary.link = link_line_;
@@ -292,16 +289,13 @@ class MonitorNode {
   const Config& config_;
   MonitorOptions options_;
   std::string name_;
-  std::shared_ptr<spdlog::logger> log_;
-  DiscoveryTracker discovery_;  // before dds_: it must outlive the participant that calls it
+  DiscoveryTracker discovery_;  // before node_: it must outlive the participant that calls it
   std::array<double, 256> solve_times_{};
   std::size_t solve_count_ = 0;
   long qp_status_counts_[4] = {};
   std::string estimator_line_, link_line_;
   std::unique_ptr<LiveView> live_;
-  Participant dds_;
-  NodeLifecycle lifecycle_;
-  PeerStates peers_;
+  NodeContext node_;
   std::unique_ptr<McapWriter> mcap_;  // before the channels, which write to it
   std::unique_ptr<NodeStateRecorder> node_states_;
   std::vector<std::unique_ptr<Channel>> channels_;

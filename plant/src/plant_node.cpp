@@ -23,17 +23,14 @@ class PlantNode {
   PlantNode(const Config& config, const PlantNodeOptions& options)
       : config_(config),
         options_(options),
-        log_(node_logger("plant")),
         rig_(config.plant.params, config.plant.rig, config.plant.initial),
         encoders_(config.plant.encoder_counts, config.plant.noise_std, config.plant.seed),
         motors_(config.plant.motor_lag, trim_inputs(config.plant.params)),
         command_(motors_.applied()),
-        dds_(config.domain, "plant"),
-        lifecycle_(dds_, "plant", log_),
-        peers_(dds_),
-        measurement_writer_(dds_.writer<msg::Measurement>({config.estimate_timeout})),
-        truth_writer_(dds_.writer<msg::PlantTruth>()),
-        command_reader_(dds_.reader<msg::ActuatorCommand>(ReaderHistory::latest)) {
+        node_(config.domain, "plant"),
+        measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
+        truth_writer_(node_.dds.writer<msg::PlantTruth>()),
+        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)) {
     command_reader_.notify(waiter_);
     latencies_.reserve(std::size_t(options.duration / config.mpc.Ts) + 2);
   }
@@ -42,7 +39,7 @@ class PlantNode {
     if (!wait_for_peers()) return stop_requested() ? 0 : 1;
     const double Ts = config_.mpc.Ts;
     const int samples = int(std::lround(options_.duration / Ts));
-    lifecycle_.set(NodeStateValue::running, std::string(options_.lockstep ? "lockstep" : "real time") +
+    node_.lifecycle.set(NodeStateValue::running, std::string(options_.lockstep ? "lockstep" : "real time") +
                                                 ", " + std::to_string(samples) + " samples of " +
                                                 std::to_string(Ts) + " s");
     start_wall_ = wall_seconds();
@@ -64,10 +61,10 @@ class PlantNode {
  private:
   bool wait_for_peers() {
     const bool ok = wait_until(
-        [&] { return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && peers_.all_ready(options_.wait_for); },
+        [&] { return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && node_.peers.all_ready(options_.wait_for); },
         options_.startup_timeout);
     if (!ok && !stop_requested())
-      log_->error("peers not ready within {} s (waiting for: {}; measurement readers {}, command writers {})",
+      node_.log->error("peers not ready within {} s (waiting for: {}; measurement readers {}, command writers {})",
                   options_.startup_timeout, join(options_.wait_for), measurement_writer_.matched(),
                   command_reader_.matched());
     return ok;
@@ -114,7 +111,7 @@ class PlantNode {
     const double u[2] = {c.vm_pitch(), c.vm_yaw()};
     for (int i = 0; i < 2; ++i) {
       if (!std::isfinite(u[i]) || u[i] < lo[i] || u[i] > hi[i]) {
-        log_->error("rejected command k={}: {} = {} outside [{}, {}] %", c.k(), i == 0 ? "vm_pitch" : "vm_yaw",
+        node_.log->error("rejected command k={}: {} = {} outside [{}, {}] %", c.k(), i == 0 ? "vm_pitch" : "vm_yaw",
                     u[i], lo[i], hi[i]);
         return false;
       }
@@ -132,7 +129,7 @@ class PlantNode {
     if (silence < config_.command_timeout - 1e-9) return;
     failsafe_ = true;
     motors_.cut();
-    lifecycle_.set(NodeStateValue::failsafe, "no command for " + std::to_string(int(std::lround(silence * 1000))) +
+    node_.lifecycle.set(NodeStateValue::failsafe, "no command for " + std::to_string(int(std::lround(silence * 1000))) +
                                                  " ms (limit " + std::to_string(int(std::lround(config_.command_timeout * 1000))) +
                                                  " ms) at t = " + std::to_string(t) + " s: motors off");
   }
@@ -181,12 +178,11 @@ class PlantNode {
       detail += "; measurement->command latency median " + std::to_string(int(at(0.5))) + " us, p99 " +
                 std::to_string(int(at(0.99))) + " us";
     }
-    lifecycle_.set(NodeStateValue::finished, detail);
+    node_.lifecycle.set(NodeStateValue::finished, detail);
   }
 
   const Config& config_;
   PlantNodeOptions options_;
-  std::shared_ptr<spdlog::logger> log_;
   BulletRig rig_;
   Encoders encoders_;
   Motors motors_;
@@ -195,9 +191,7 @@ class PlantNode {
   bool failsafe_ = false;
   double start_wall_ = 0, published_at_ = 0;
   std::vector<double> latencies_;
-  Participant dds_;
-  NodeLifecycle lifecycle_;
-  PeerStates peers_;
+  NodeContext node_;
   Writer<msg::Measurement> measurement_writer_;
   Writer<msg::PlantTruth> truth_writer_;
   Reader<msg::ActuatorCommand> command_reader_;

@@ -60,6 +60,17 @@ class PeerStates {
   std::map<std::string, std::string> details_;
 };
 
+// What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
+// its view of the other nodes' states.
+struct NodeContext {
+  NodeContext(int domain, const std::string& node)
+      : log(node_logger(node)), dds(domain, node), lifecycle(dds, node, log), peers(dds) {}
+  std::shared_ptr<spdlog::logger> log;
+  Participant dds;
+  NodeLifecycle lifecycle;
+  PeerStates peers;
+};
+
 // A running node whose input went silent for longer than `timeout` (wall seconds since
 // `last_input`) leaves running: finished if the run is over, else failsafe with the reason
 // "no <input> for N ms: <consequence>".
