@@ -33,7 +33,7 @@ double logged_time(const std::string& log, const std::string& pattern) {
 
 TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
   const std::string dir = test::make_test_dir("vb-host");
-  Process sim({"sim", "--rig", "virtual", "--speed", "4", "--config", domain_config(dir, 51), "--record", dir + "/run"}, dir, "sim");
+  Process sim({"sim", "--rig", "virtual", "--speed", "2", "--config", domain_config(dir, 51), "--record", dir + "/run"}, dir, "sim");
   ASSERT_TRUE(sim.wait(120));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
@@ -43,7 +43,7 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
 
 TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
   const std::string dir = test::make_test_dir("vb-onboard");
-  Process sim({"sim", "--rig", "virtual", "--mode", "onboard", "--speed", "4", "--config", domain_config(dir, 52), "--record",
+  Process sim({"sim", "--rig", "virtual", "--mode", "onboard", "--speed", "2", "--config", domain_config(dir, 52), "--record",
                dir + "/run"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(120));

@@ -208,11 +208,8 @@ bool make_if(const McapContents::Schema& schema, const McapContents::Channel& ch
 std::unique_ptr<TopicPublisher> make_publisher(const McapContents::Schema& schema, const McapContents::Channel& channel,
                                                Participant& dds) {
   std::unique_ptr<TopicPublisher> p;
-  make_if<msg::Measurement>(schema, channel, dds, p) || make_if<msg::StateEstimate>(schema, channel, dds, p) ||
-      make_if<msg::ActuatorCommand>(schema, channel, dds, p) || make_if<msg::ControllerStatus>(schema, channel, dds, p) ||
-      make_if<msg::PlantTruth>(schema, channel, dds, p) || make_if<msg::SetPoint>(schema, channel, dds, p) ||
-      make_if<msg::BoardTelemetry>(schema, channel, dds, p) || make_if<msg::LinkStatus>(schema, channel, dds, p) ||
-      make_if<msg::NodeState>(schema, channel, dds, p);
+  topics::for_each_data_topic([&](auto topic) { make_if<typename decltype(topic)::type>(schema, channel, dds, p); });
+  make_if<msg::NodeState>(schema, channel, dds, p);
   return p;
 }
 

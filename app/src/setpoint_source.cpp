@@ -1,5 +1,12 @@
 #include "setpoint_source.hpp"
 
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+#include <fastdds/rtps/participant/ParticipantDiscoveryInfo.h>
+#include <fastdds/rtps/reader/ReaderDiscoveryInfo.h>
+
+#include <atomic>
+#include <mutex>
+
 #include "heli/common/node.hpp"
 
 namespace heli {
@@ -14,6 +21,30 @@ msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t 
   s.count(std::uint32_t(count));
   return s;
 }
+
+// Tells when a controller's set-point reader has been discovered: a transient-local sample
+// written before that reaches it only while the writer lives, and `heli setpoint` exits soon.
+class ControllerWatch : public fdds::DomainParticipantListener {
+ public:
+  void on_participant_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
+    if (info.status != eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERED_PARTICIPANT) return;
+    if (info.info.m_participantName.to_string() != "heli_controller") return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    controllers_.push_back(info.info.m_guid.guidPrefix);
+  }
+  void on_subscriber_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
+    if (info.info.topicName().to_string() != topics::Traits<msg::SetPoint>::name) return;
+    std::lock_guard<std::mutex> lock(mutex_);
+    for (const auto& prefix : controllers_)
+      if (prefix == info.info.guid().guidPrefix) found_ = true;
+  }
+  bool found() const { return found_; }
+
+ private:
+  std::mutex mutex_;
+  std::vector<eprosima::fastrtps::rtps::GuidPrefix_t> controllers_;
+  std::atomic<bool> found_{false};
+};
 
 }  // namespace
 
@@ -41,9 +72,11 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
     log->error("--at {} rejected: must be a finite time >= 0 s", at);
     return 2;
   }
+  ControllerWatch watch;  // declared first: it outlives the participant that calls it
   Participant dds(config.domain, "setpoint");
+  dds.set_listener(&watch);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
-  if (!wait_until([&] { return writer.matched() > 0; }, 5.0)) {
+  if (!wait_until([&] { return watch.found() && writer.matched() > 0; }, 5.0)) {
     log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
     return 1;
   }

@@ -104,14 +104,9 @@ struct FoxgloveBridge::Impl {
         log(bridge_logger()),
         dds(config.domain, "bridge"),
         lifecycle(dds, "bridge", log) {
-    topics.push_back(std::make_unique<TypedTopic<msg::Measurement>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::StateEstimate>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::ActuatorCommand>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::ControllerStatus>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::PlantTruth>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::BoardTelemetry>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::LinkStatus>>(dds, waiter));
-    topics.push_back(std::make_unique<TypedTopic<msg::SetPoint>>(dds, waiter));
+    topics::for_each_data_topic([&](auto topic) {
+      topics.push_back(std::make_unique<TypedTopic<typename decltype(topic)::type>>(dds, waiter));
+    });
     build_announcements(config);
     listen();
     thread = std::thread([this] {

@@ -147,26 +147,20 @@ class MonitorNode {
         node_(config.domain, name_) {
     node_.dds.set_listener(&discovery_);
     if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
-    channels_.push_back(std::make_unique<TypedChannel<msg::Measurement>>(node_.dds, options.record_dir));
-    auto estimate = std::make_unique<TypedChannel<msg::StateEstimate>>(node_.dds, options.record_dir);
-    estimate->observe = [this](const msg::StateEstimate& e) {
+    topics::for_each_data_topic([&](auto topic) {
+      channels_.push_back(std::make_unique<TypedChannel<typename decltype(topic)::type>>(node_.dds, options.record_dir));
+    });
+    channel<msg::StateEstimate>().observe = [this](const msg::StateEstimate& e) {
       char text[128];
       std::snprintf(text, sizeof text, "innovation theta %+.2e rad, psi %+.2e rad; rates %+.4f, %+.4f rad/s",
                     e.innovation_theta(), e.innovation_psi(), e.theta_dot(), e.psi_dot());
       estimator_line_ = text;
     };
-    channels_.push_back(std::move(estimate));
-    channels_.push_back(std::make_unique<TypedChannel<msg::ActuatorCommand>>(node_.dds, options.record_dir));
-    auto status = std::make_unique<TypedChannel<msg::ControllerStatus>>(node_.dds, options.record_dir);
-    status->observe = [this](const msg::ControllerStatus& s) {
+    channel<msg::ControllerStatus>().observe = [this](const msg::ControllerStatus& s) {
       solve_times_[solve_count_++ % solve_times_.size()] = s.solve_time();
       ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
     };
-    channels_.push_back(std::move(status));
-    channels_.push_back(std::make_unique<TypedChannel<msg::PlantTruth>>(node_.dds, options.record_dir));
-    channels_.push_back(std::make_unique<TypedChannel<msg::BoardTelemetry>>(node_.dds, options.record_dir));
-    auto link = std::make_unique<TypedChannel<msg::LinkStatus>>(node_.dds, options.record_dir);
-    link->observe = [this](const msg::LinkStatus& l) {
+    channel<msg::LinkStatus>().observe = [this](const msg::LinkStatus& l) {
       static const char* const states[] = {"disarmed", "armed", "running", "failsafe"};
       char text[192];
       std::snprintf(text, sizeof text, "%s, board %s (fault %d), frames ok %u bad %u, gaps %u, reconnects %u",
@@ -174,8 +168,6 @@ class MonitorNode {
                     int(l.board_fault()), l.frames_ok(), l.frames_bad(), l.sequence_gaps(), l.reconnects());
       link_line_ = text;
     };
-    channels_.push_back(std::move(link));
-    channels_.push_back(std::make_unique<TypedChannel<msg::SetPoint>>(node_.dds, options.record_dir));
     if (options.live) live_ = std::make_unique<LiveView>();
     if (const std::string mcap = mcap_path_of(options.record_dir); !mcap.empty()) {
       const std::filesystem::path parent = std::filesystem::path(mcap).parent_path();
@@ -223,6 +215,13 @@ class MonitorNode {
         options_.startup_timeout);
     if (!ok && !stop_requested()) node_.log->error("not every topic had a writer within {} s", options_.startup_timeout);
     return ok;
+  }
+
+  template <class T>
+  TypedChannel<T>& channel() {
+    for (auto& c : channels_)
+      if (std::string(c->name()) == topics::Traits<T>::name) return static_cast<TypedChannel<T>&>(*c);
+    throw std::logic_error(std::string("no channel for ") + topics::Traits<T>::name);
   }
 
   int writers_of(const std::string& topic) const {

@@ -61,6 +61,25 @@ HELI_TOPIC(LinkStatus, "heli/link_status", loop)
 HELI_TOPIC(NodeState, "heli/node_state", node_state)
 #undef HELI_TOPIC
 
+template <class T>
+struct TopicType {
+  using type = T;
+};
+
+// Calls f(TopicType<T>{}) for every data topic (all but heli/node_state), in the table's order:
+// the one list that the recorder, the bridge and replay iterate.
+template <class F>
+void for_each_data_topic(F&& f) {
+  f(TopicType<msg::Measurement>{});
+  f(TopicType<msg::StateEstimate>{});
+  f(TopicType<msg::ActuatorCommand>{});
+  f(TopicType<msg::ControllerStatus>{});
+  f(TopicType<msg::PlantTruth>{});
+  f(TopicType<msg::BoardTelemetry>{});
+  f(TopicType<msg::LinkStatus>{});
+  f(TopicType<msg::SetPoint>{});
+}
+
 // NodeState::state values.
 enum class NodeStateValue : std::uint8_t { starting = 0, ready = 1, running = 2, failsafe = 3, finished = 4 };
 
