@@ -16,7 +16,6 @@ void install_stop_handlers() {
   std::signal(SIGTERM, on_signal);
 }
 bool stop_requested() { return g_stop; }
-void request_stop() { g_stop = true; }
 
 std::shared_ptr<spdlog::logger> node_logger(const std::string& node) {
   auto log = spdlog::get(node);

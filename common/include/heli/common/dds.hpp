@@ -100,16 +100,6 @@ class Reader {
     reader_->get_subscription_matched_status(s);
     return s.current_count;
   }
-  int writers_alive() const {
-    fdds::LivelinessChangedStatus s;
-    reader_->get_liveliness_changed_status(s);
-    return s.alive_count;
-  }
-  int deadline_misses() const {
-    fdds::RequestedDeadlineMissedStatus s;
-    reader_->get_requested_deadline_missed_status(s);
-    return s.total_count;
-  }
   // Calls `callback` on the DDS receive thread whenever data arrives. Reacting right there saves
   // a thread wake-up per hop, which is most of the latency of a lockstep chain.
   // An empty callback removes it.

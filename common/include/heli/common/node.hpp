@@ -19,7 +19,6 @@ namespace heli {
 // SIGINT and SIGTERM set the flag that stop_requested() reads; nodes poll it between waits.
 void install_stop_handlers();
 bool stop_requested();
-void request_stop();
 
 // A logger named after the node, on stderr ("[controller] ...").
 std::shared_ptr<spdlog::logger> node_logger(const std::string& node);
