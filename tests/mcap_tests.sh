@@ -60,7 +60,10 @@ case $mode in
     recorder=$!
     pids+=("$recorder")
     sleep 1
-    "$heli" replay "$work/run/run.mcap" --config "$work/config.yaml" --rate 0
+    "$heli" replay "$work/run/run.mcap" --config "$work/config.yaml" --rate 0 || {
+      echo "replay: exit code $?"
+      exit 1
+    }
     sleep 1
     kill -INT "$recorder"
     wait "$recorder"
@@ -83,7 +86,11 @@ case $mode in
     grep -q "not an MCAP file" "$work/bad.log" || { cat "$work/bad.log"; exit 1; }
     # A truncated file replays what is complete.
     head -c 300000 "$work/run/run.mcap" >"$work/truncated.mcap"
-    "$heli" replay "$work/truncated.mcap" --config "$work/config.yaml" --rate 0 2>"$work/truncated.log"
+    "$heli" replay "$work/truncated.mcap" --config "$work/config.yaml" --rate 0 2>"$work/truncated.log" || {
+      echo "replay of a truncated file: exit code $?"
+      cat "$work/truncated.log"
+      exit 1
+    }
     grep -q "truncated" "$work/truncated.log" || { cat "$work/truncated.log"; exit 1; }
     cat "$work/truncated.log"
     ;;

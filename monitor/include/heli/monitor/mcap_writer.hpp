@@ -29,7 +29,8 @@ class McapWriter {
  public:
   struct Options {
     double chunk_seconds = 0.25;            // wall time after which an open chunk is written
-    std::size_t chunk_bytes = 1 << 20;      // size after which an open chunk is written
+    std::size_t chunk_bytes = 64 << 10;     // size after which an open chunk is written (small
+                                            // chunks: a killed recorder loses less)
     std::string library = "heli";
   };
 
