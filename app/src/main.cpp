@@ -62,7 +62,7 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   CommonOptions common;
 
-  auto* sim = app.add_subcommand("sim", "fly a scenario in simulation: plant, estimator, controller, set-points and recorder as separate processes");
+  auto* sim = app.add_subcommand("sim", "fly a scenario: plant (or board), estimator, controller, set-points and recorder as separate processes");
   heli::SimOptions sim_options;
   std::string scenario_path;
   add_common(sim, common);
@@ -87,7 +87,7 @@ int main(int argc, char** argv) {
   auto* plant_lockstep = plant->add_flag("--lockstep", "advance only when the command arrived (default)");
   auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
   plant_lockstep->excludes(plant_realtime);
-  plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(CLI::PositiveNumber);
+  plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(CLI::Range(0.001, 86400.0));
   plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts");
 
   auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
   setpoint->add_option("--psi", psi, "yaw set-point, rad")->required();
   setpoint->add_option("--at", at, "in force from this time of the run, s (default: at once)");
 
-  auto* monitor = app.add_subcommand("monitor", "list the topics live and optionally record them as CSV");
+  auto* monitor = app.add_subcommand("monitor", "show every topic live (like top) and optionally record them (CSV and MCAP)");
   heli::MonitorOptions monitor_options;
   bool quiet = false;
   add_common(monitor, common);
@@ -137,7 +137,7 @@ int main(int argc, char** argv) {
   add_common(board_sim, common);
   board_sim->add_option("--link", board_options.link, "keep a symlink to the pty here (stable when the UART is re-plugged)");
   board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(CLI::Range(0.1, 20.0));
-  board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(CLI::NonNegativeNumber);
+  board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(CLI::Range(0.0, 86400.0));
 
   auto* gateway = app.add_subcommand("gateway", "map the board's serial protocol to the heli topics");
   heli::GatewayOptions gateway_options;
@@ -148,7 +148,7 @@ int main(int argc, char** argv) {
   gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
       ->check(CLI::IsMember({"host", "onboard"}));
   gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(CLI::Range(0.0, 86400.0));
   gateway->add_option("--wait-for", gateway_wait, "comma-separated nodes that must be ready before the board is armed");
 
   auto* qp = app.add_subcommand("qp", "solve every QP of a heli_qp_v1 file and compare with its optima");
