@@ -260,12 +260,13 @@ int run_replay(const Config& config, const ReplayOptions& options) {
   std::vector<McapContents::Message> order = file.messages;
   std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.log_time < b.log_time; });
 
-  // Give discovery a moment, so that readers already running get the first messages too.
+  // Give discovery a moment, so that readers already running get every topic from its first
+  // message (a writer that has not matched a reader yet would lose what it writes).
   wait_until(
       [&] {
         for (const auto& [id, p] : publishers)
-          if (p && p->matched() > 0) return true;
-        return false;
+          if (p && p->matched() == 0) return false;
+        return true;
       },
       2.0);
 

@@ -73,8 +73,7 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
     return 2;
   }
   ControllerWatch watch;  // declared first: it outlives the participant that calls it
-  Participant dds(config.domain, "setpoint");
-  dds.set_listener(&watch);
+  Participant dds(config.domain, "setpoint", &watch);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
   if (!wait_until([&] { return watch.found() && writer.matched() > 0; }, 5.0)) {
     log->error("no controller is listening on domain {} (waited 5 s)", config.domain);

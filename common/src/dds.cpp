@@ -39,7 +39,7 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options)
 
 }  // namespace
 
-Participant::Participant(int domain, const std::string& name) {
+Participant::Participant(int domain, const std::string& name, fdds::DomainParticipantListener* listener) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   fdds::DomainParticipantQos qos = factory->get_default_participant_qos();  // honours XML profiles
   qos.name("heli_" + name);
@@ -50,7 +50,7 @@ Participant::Participant(int domain, const std::string& name) {
     qos.transport().use_builtin_transports = false;
     qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
   }
-  participant_ = factory->create_participant(domain, qos);
+  participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);

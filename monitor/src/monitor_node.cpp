@@ -144,8 +144,7 @@ class MonitorNode {
       : config_(config),
         options_(options),
         name_(options.record_dir.empty() ? "monitor" : "recorder"),
-        node_(config.domain, name_) {
-    node_.dds.set_listener(&discovery_);
+        node_(config.domain, name_, &discovery_) {
     if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
     topics::for_each_data_topic([&](auto topic) {
       channels_.push_back(std::make_unique<TypedChannel<typename decltype(topic)::type>>(node_.dds, options.record_dir));

@@ -135,13 +135,12 @@ class Reader {
 
 class Participant {
  public:
-  Participant(int domain, const std::string& name);
+  // `listener` (optional) gets the discovery callbacks from the very start: set later, it would
+  // miss the peers discovered in between.
+  Participant(int domain, const std::string& name, fdds::DomainParticipantListener* listener = nullptr);
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
-
-  // Discovery callbacks (remote readers and writers appearing) go to `listener`.
-  void set_listener(fdds::DomainParticipantListener* listener) { participant_->set_listener(listener); }
 
   template <class T>
   Writer<T> writer(const QosOptions& options = {}) {

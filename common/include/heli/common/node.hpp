@@ -62,8 +62,8 @@ class PeerStates {
 // What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
 // its view of the other nodes' states.
 struct NodeContext {
-  NodeContext(int domain, const std::string& node)
-      : log(node_logger(node)), dds(domain, node), lifecycle(dds, node, log), peers(dds) {}
+  NodeContext(int domain, const std::string& node, fdds::DomainParticipantListener* listener = nullptr)
+      : log(node_logger(node)), dds(domain, node, listener), lifecycle(dds, node, log), peers(dds) {}
   std::shared_ptr<spdlog::logger> log;
   Participant dds;
   NodeLifecycle lifecycle;
