@@ -28,6 +28,11 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options)
     if (options.deadline > 0) qos.deadline().period = duration(options.deadline);
     return;
   }
+  if (qos_class == topics::QosClass::request) {
+    qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
+    return;
+  }
   qos.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   if (qos_class == topics::QosClass::schedule) {
     qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;

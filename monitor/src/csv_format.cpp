@@ -30,25 +30,25 @@ class Row {
 
 }  // namespace
 
-void write_csv_header(std::ostream& o, const msg::Measurement&) { o << "k,stamp,theta,psi,vm_pitch,vm_yaw\n"; }
+void write_csv_header(std::ostream& o, const msg::Measurement&) { o << "k,epoch,stamp,theta,psi,vm_pitch,vm_yaw\n"; }
 void write_csv_row(std::ostream& o, const msg::Measurement& m) {
-  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.vm_pitch() << m.vm_yaw();
+  Row(o) << m.k() << m.epoch() << m.stamp() << m.theta() << m.psi() << m.vm_pitch() << m.vm_yaw();
 }
 
 void write_csv_header(std::ostream& o, const msg::StateEstimate&) {
-  o << "k,stamp,theta,psi,theta_dot,psi_dot,innovation_theta,innovation_psi\n";
+  o << "k,epoch,stamp,theta,psi,theta_dot,psi_dot,innovation_theta,innovation_psi,u_applied_0,u_applied_1\n";
 }
 void write_csv_row(std::ostream& o, const msg::StateEstimate& m) {
-  Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.innovation_theta()
-         << m.innovation_psi();
+  Row(o) << m.k() << m.epoch() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot()
+         << m.innovation_theta() << m.innovation_psi() << m.u_applied();
 }
 
 void write_csv_header(std::ostream& o, const msg::ActuatorCommand&) {
-  o << "k,stamp,vm_pitch,vm_yaw,du_pitch,du_yaw,xi_0,xi_1,xi_2,xi_3,xi_4,xi_5,u_prev_0,u_prev_1,"
+  o << "k,epoch,stamp,vm_pitch,vm_yaw,du_pitch,du_yaw,xi_0,xi_1,xi_2,xi_3,xi_4,xi_5,u_prev_0,u_prev_1,"
        "setpoint_0,setpoint_1,qp_status,held\n";
 }
 void write_csv_row(std::ostream& o, const msg::ActuatorCommand& m) {
-  Row(o) << m.k() << m.stamp() << m.vm_pitch() << m.vm_yaw() << m.du_pitch() << m.du_yaw() << m.xi() << m.u_prev()
+  Row(o) << m.k() << m.epoch() << m.stamp() << m.vm_pitch() << m.vm_yaw() << m.du_pitch() << m.du_yaw() << m.xi() << m.u_prev()
          << m.setpoint() << m.qp_status() << m.held();
 }
 
@@ -61,11 +61,12 @@ void write_csv_row(std::ostream& o, const msg::ControllerStatus& m) {
 }
 
 void write_csv_header(std::ostream& o, const msg::PlantTruth&) {
-  o << "k,stamp,theta,psi,theta_dot,psi_dot,vm_pitch,vm_yaw,failsafe,command_latency\n";
+  o << "k,stamp,theta,psi,theta_dot,psi_dot,vm_pitch,vm_yaw,failsafe,command_latency,epoch,commands_clipped,"
+       "commands_rejected\n";
 }
 void write_csv_row(std::ostream& o, const msg::PlantTruth& m) {
   Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.vm_pitch() << m.vm_yaw()
-         << m.failsafe() << m.command_latency();
+         << m.failsafe() << m.command_latency() << m.epoch() << m.commands_clipped() << m.commands_rejected();
 }
 
 void write_csv_header(std::ostream& o, const msg::BoardTelemetry&) {

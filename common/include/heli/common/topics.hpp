@@ -11,6 +11,8 @@
 // | heli/board_telemetry   | BoardTelemetry   | gateway (on-board MPC) -> recorder, monitor|
 // | heli/link_status       | LinkStatus       | gateway -> recorder, monitor               |
 // | heli/node_state        | NodeState        | every node -> every node                   |
+// | heli/arm_request       | ArmRequest       | `heli arm` / `heli disarm` -> plant, gateway|
+// | heli/arm_reply         | ArmReply         | plant, gateway -> `heli arm` / `heli disarm`|
 //
 // QoS, and why:
 // - Loop topics (measurement, estimate, command, status, truth): RELIABLE, because lockstep
@@ -26,6 +28,8 @@
 //   matters, and a controller that joins late still receives all of it.
 // - Node states: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per node (keyed): the latest state of
 //   each node, also for late joiners; it drives the start-up handshake.
+// - Arm requests and replies: RELIABLE, VOLATILE, KEEP_ALL: each one matters, and a plant that
+//   starts later must not act on an old request.
 // - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
 //   its peers (and the monitor) within a second instead of never (the DDS default).
 #pragma once
@@ -37,7 +41,7 @@
 
 namespace heli::topics {
 
-enum class QosClass { loop, schedule, node_state };
+enum class QosClass { loop, schedule, node_state, request };
 
 template <class T>
 struct Traits;
@@ -59,6 +63,8 @@ HELI_TOPIC(SetPoint, "heli/setpoint", schedule)
 HELI_TOPIC(BoardTelemetry, "heli/board_telemetry", loop)
 HELI_TOPIC(LinkStatus, "heli/link_status", loop)
 HELI_TOPIC(NodeState, "heli/node_state", node_state)
+HELI_TOPIC(ArmRequest, "heli/arm_request", request)
+HELI_TOPIC(ArmReply, "heli/arm_reply", request)
 #undef HELI_TOPIC
 
 template <class T>
