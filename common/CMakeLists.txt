@@ -1,7 +1,3 @@
-add_library(heli_config src/config.cpp)
-target_include_directories(heli_config PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(heli_config PUBLIC heli_mpc heli_estimator heli_bullet_rig PRIVATE yaml-cpp)
-
 # Step-response figures (header-only, no dependencies).
 add_library(heli_step_metrics INTERFACE)
 target_include_directories(heli_step_metrics INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)

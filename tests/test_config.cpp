@@ -1,6 +1,6 @@
 // The run configuration: MODEL.md's defaults, YAML overrides, every class of error (each message
 // must name the key and the value), describe_config()'s round trip, and the scenario.
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 #include <gtest/gtest.h>
 

@@ -3,7 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <iostream>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 #include "heli/common/node.hpp"
 #include "heli/controller/controller_node.hpp"
 #include "heli/estimator/estimator_node.hpp"

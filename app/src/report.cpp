@@ -7,7 +7,7 @@
 #include <iostream>
 #include <sstream>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 #include "run_report.hpp"
 
 namespace heli {

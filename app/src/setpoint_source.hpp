@@ -1,7 +1,7 @@
 // Set-point participants: the scenario source of a run, and `heli setpoint` by hand.
 #pragma once
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

@@ -3,7 +3,7 @@
 
 #include <string>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

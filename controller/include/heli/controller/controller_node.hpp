@@ -2,7 +2,7 @@
 // controller status out, through the incremental MPC.
 #pragma once
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

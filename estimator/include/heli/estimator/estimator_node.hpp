@@ -1,7 +1,7 @@
 // The estimator participant: measurements in, state estimates out.
 #pragma once
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

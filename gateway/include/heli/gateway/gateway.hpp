@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 #include "heli/protocol/protocol.hpp"
 
 namespace heli {

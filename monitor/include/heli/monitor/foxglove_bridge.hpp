@@ -14,7 +14,7 @@
 #include <memory>
 #include <string>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

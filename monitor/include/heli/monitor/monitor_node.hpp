@@ -5,7 +5,7 @@
 #include <string>
 #include <vector>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

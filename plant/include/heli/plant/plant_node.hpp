@@ -4,7 +4,7 @@
 #include <string>
 #include <vector>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 namespace heli {
 

@@ -4,7 +4,7 @@
 
 #include <string>
 
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 #include "heli/firmware/firmware.hpp"
 
 namespace heli {

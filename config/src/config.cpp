@@ -2,7 +2,7 @@
 // description: in build_params(), the model keys in model_params() (used for model.* and again for
 // plant.mismatch.*). The cross-key rules are declared once, in rules(). Parsing, validation and
 // describe_config() are all driven by those tables: nothing here is written per key.
-#include "heli/common/config.hpp"
+#include "heli/config/config.hpp"
 
 #include <yaml-cpp/yaml.h>
 
