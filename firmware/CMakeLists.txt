@@ -19,6 +19,9 @@ set(CMAKE_CXX_EXTENSIONS OFF)
 # Budgets of the K64F image (the part has 1 MB flash and 256 KB RAM; we allow a quarter each):
 set(HELI_FLASH_BUDGET 262144 CACHE STRING "K64F flash budget in bytes (256 KiB)")
 set(HELI_RAM_BUDGET 65536 CACHE STRING "K64F RAM budget in bytes: data + bss + stack (64 KiB)")
+# UART0's rate: one of the rates OpenSDA passes (115200, 230400, 250000, 500000, 1000000; checked at
+# compile time); the gateway's --baud must match. See README.md for the rate each tick needs.
+set(HELI_BAUD 115200 CACHE STRING "K64F UART0 baud rate")
 # Goal of the bench (informational; the bench fails only on a non-optimal step).
 set(HELI_STEP_INSTRUCTION_GOAL 50000)
 
@@ -65,6 +68,7 @@ endfunction()
 # --- NXP FRDM-K64F ------------------------------------------------------------------------------
 heli_image(heli_k64f "${CMAKE_CURRENT_SOURCE_DIR}/k64f/k64f.ld"
   k64f/startup.cpp k64f/board_k64f.cpp k64f/main.cpp)
+target_compile_definitions(heli_k64f PRIVATE HELI_BAUD=${HELI_BAUD})
 add_custom_command(TARGET heli_k64f POST_BUILD
   COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:heli_k64f> $<TARGET_FILE_DIR:heli_k64f>/heli_k64f.bin
   VERBATIM)

@@ -32,6 +32,10 @@ heli_test(test_protocol heli_protocol)
 heli_test(test_board_end_to_end heli_monitor)
 add_dependencies(test_board_end_to_end heli)
 heli_test(test_firmware_core heli_firmware_core)
+heli_test(test_quadrature heli_firmware_core heli_model)
+heli_test(test_link_rate heli_firmware_core)
+heli_test(test_board_bringup heli_gateway)
+add_dependencies(test_board_bringup heli)
 
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
 add_test(NAME firmware_cross_build

@@ -9,6 +9,7 @@
 #include "heli/estimator/estimator_node.hpp"
 #include "heli/firmware/virtual_board.hpp"
 #include "heli/gateway/gateway.hpp"
+#include "heli/protocol/link_rate.hpp"
 #include "heli/monitor/foxglove_bridge.hpp"
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
@@ -39,6 +40,13 @@ heli::Config load(const CommonOptions& o) {
 
 heli::Scenario scenario_of(const std::string& path, const heli::Config& c) {
   return path.empty() ? heli::default_scenario() : heli::load_scenario(path, c.setpoints);
+}
+
+// --baud of sim and gateway: only the rates the board's USB-serial bridge passes.
+bool baud_accepted(int baud) {
+  if (heli::proto::supported_baud(baud)) return true;
+  std::cerr << "heli: --baud " << baud << ": " << heli::baud_refusal() << "\n";
+  return false;
 }
 
 std::vector<std::string> split(const std::string& list) {
@@ -75,7 +83,7 @@ int main(int argc, char** argv) {
   sim->add_option("--rig", rig, "sim: the Bullet plant; virtual: the firmware on a virtual board behind a pty; board: the real board")
       ->check(CLI::IsMember({"sim", "virtual", "board"}));
   sim->add_option("--port", sim_options.port, "serial device of the board (--rig board)");
-  sim->add_option("--baud", sim_options.baud, "baud rate of the board's UART");
+  sim->add_option("--baud", sim_options.baud, "baud rate of the board's UART: 115200 (default), 230400, 250000, 500000, 1000000");
   sim->add_option("--mode", sim_mode, "host: estimator and MPC on the host; onboard: on the board (the paper's mode)")
       ->check(CLI::IsMember({"host", "onboard"}));
   sim->add_option("--speed", sim_options.speed, "virtual board: board time per wall time")->check(CLI::Range(0.1, 20.0));
@@ -144,7 +152,7 @@ int main(int argc, char** argv) {
   std::string gateway_mode = "host", gateway_wait = "estimator,controller";
   add_common(gateway, common);
   gateway->add_option("--port", gateway_options.port, "serial device, e.g. /dev/ttyACM0")->required();
-  gateway->add_option("--baud", gateway_options.baud, "baud rate");
+  gateway->add_option("--baud", gateway_options.baud, "baud rate: 115200 (default), 230400, 250000, 500000, 1000000");
   gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
       ->check(CLI::IsMember({"host", "onboard"}));
   gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
@@ -172,6 +180,7 @@ int main(int argc, char** argv) {
       std::cout << heli::describe_config(c);
       return 0;
     }
+    if ((*sim && !baud_accepted(sim_options.baud)) || (*gateway && !baud_accepted(gateway_options.baud))) return 2;
     if (*sim) {
       sim_options.config_path = common.config_path;
       sim_options.lockstep = !*realtime;

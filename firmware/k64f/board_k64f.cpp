@@ -4,6 +4,9 @@
 
 #include "../common/runtime.hpp"
 #include "config.hpp"
+#include "heli/firmware/quadrature.hpp"
+#include "heli/firmware/uart_divisor.hpp"
+#include "heli/protocol/link_rate.hpp"
 #include "mk64f12.hpp"
 
 namespace heli::k64f {
@@ -22,6 +25,10 @@ Ring<kRxBufferSize> g_rx;
 Ring<kTxBufferSize> g_tx;
 volatile std::uint32_t g_ticks = 0;
 volatile std::uint32_t g_rx_dropped = 0;
+std::uint32_t g_tx_fifo_depth = 0;  // 0: FIFOs off, one byte per interrupt
+fw::QuadratureDecoder g_pitch_decoder;  // fed by PORTC_IRQHandler, read with interrupts off
+
+bool pin_level(std::uint32_t pdir, const PinMux& p) { return (pdir >> p.pin) & 1u; }
 
 constexpr std::uint32_t kPwmClockHz = kBusClockHz >> kPwmPrescalerShift;
 constexpr std::uint32_t kPwmMod = kPwmClockHz / kPwmHz - 1;  // 37499
@@ -34,21 +41,40 @@ std::uint32_t pulse_counts(float percent) {
   return std::uint32_t(us * (float(kPwmClockHz) * 1e-6f) + 0.5f);
 }
 
-void uart0_init() {
+static_assert(proto::supported_baud(kBaud), "HELI_BAUD must be one of proto::kBaudRates");
+static_assert(fw::uart_divisor(kCoreClockHz, proto::kDefaultBaud).ok, "the default baud rate at 120 MHz");
+static_assert(fw::uart_divisor(kCoreClockHz, 115200).sbr == 65 && fw::uart_divisor(kCoreClockHz, 115200).brfa == 3,
+              "115200 baud at 120 MHz: SBR 65, BRFA 3 (+0.01 %)");
+
+std::uint32_t fifo_depth(std::uint32_t size_code) { return size_code == 0 ? 1u : 1u << (size_code + 1); }
+
+// UART0 at `baud` (its divisor computed and checked here, at run time); a rate that is not
+// accepted or not within 1 % falls back to the default, whose divisor is checked at compile time.
+void uart0_init(std::uint32_t baud) {
+  fw::UartDivisor d = fw::uart_divisor(kCoreClockHz, baud);
+  if (!proto::supported_baud(baud) || !d.ok) {
+    baud = proto::kDefaultBaud;
+    d = fw::uart_divisor(kCoreClockHz, baud);
+  }
   SIM_SCGC4 |= SIM_SCGC4_UART0;
   SIM_SCGC5 |= SIM_SCGC5_PORTB;
-  PORTB_PCR(16) = PORT_PCR_MUX(3) | PORT_PCR_PE | PORT_PCR_PS;  // UART0_RX, pulled up when idle
-  PORTB_PCR(17) = PORT_PCR_MUX(3);                              // UART0_TX
-  UART0_C2 = 0;  // TE = RE = 0 while the baud rate changes
-  // baud = UART0 clock (core clock) / (16 (SBR + BRFA/32)): 120 MHz -> SBR 65, BRFA 3 (+0.01 %).
-  constexpr std::uint32_t x32 = (4u * kCoreClockHz / kBaud + 1) / 2;  // 32 (SBR + BRFA/32), rounded
-  constexpr std::uint32_t sbr = x32 / 32, brfa = x32 % 32;
-  static_assert(sbr == 65 && brfa == 3, "115200 baud at 120 MHz");
-  UART0_BDH = std::uint8_t((sbr >> 8) & 0x1F);  // BDH is latched by the BDL write
-  UART0_BDL = std::uint8_t(sbr & 0xFF);
-  UART0_C4 = std::uint8_t((UART0_C4 & ~UART_C4_BRFA_MASK) | brfa);
-  UART0_C1 = 0;     // 8N1
-  UART0_PFIFO = 0;  // no FIFO: one interrupt per byte (11.5 kB/s at most)
+  PORTB_PCR(kUartRx.pin) = PORT_PCR_MUX(kUartRx.mux) | PORT_PCR_PE | PORT_PCR_PS;  // pulled up when idle
+  PORTB_PCR(kUartTx.pin) = PORT_PCR_MUX(kUartTx.mux);
+  UART0_C2 = 0;  // TE = RE = 0 while the baud rate and FIFOs change
+  UART0_BDH = std::uint8_t((d.sbr >> 8) & 0x1F);  // BDH is latched by the BDL write
+  UART0_BDL = std::uint8_t(d.sbr & 0xFF);
+  UART0_C4 = std::uint8_t((UART0_C4 & ~UART_C4_BRFA_MASK) | d.brfa);
+  UART0_C1 = 0;  // 8N1
+  if (baud >= kFifoBaud) {
+    g_tx_fifo_depth = fifo_depth(UART_PFIFO_TXFIFOSIZE(UART0_PFIFO));
+    UART0_PFIFO = UART_PFIFO_TXFE | UART_PFIFO_RXFE;
+    UART0_CFIFO = UART_CFIFO_TXFLUSH | UART_CFIFO_RXFLUSH;
+    UART0_RWFIFO = 1;  // RDRF from the first byte: no byte waits for company
+    UART0_TWFIFO = std::uint8_t(g_tx_fifo_depth / 4);  // TDRE once the FIFO is nearly empty
+  } else {
+    g_tx_fifo_depth = 0;
+    UART0_PFIFO = 0;  // one interrupt per byte (11.5 kB/s at 115200)
+  }
   UART0_C2 = UART_C2_TE | UART_C2_RE | UART_C2_RIE;
   heli::rt::nvic_enable(k64::kIrqUart0RxTx, 1);
 }
@@ -64,23 +90,27 @@ void quadrature_init(std::uint32_t ftm) {
   FTM_SC(ftm) = FTM_SC_CLKS(1);  // filters sample on the bus clock
 }
 
+// Yaw on FTM2's hardware decoder; pitch on both-edge interrupts of two PORTC pins (highest
+// priority, so an edge is read within a few cycles: see tests/test_quadrature.cpp for the margin).
 void encoders_init() {
-  SIM_SCGC5 |= SIM_SCGC5_PORTB;
-  SIM_SCGC6 |= SIM_SCGC6_FTM1 | SIM_SCGC6_FTM2;
+  SIM_SCGC5 |= SIM_SCGC5_PORTB | SIM_SCGC5_PORTC;
+  SIM_SCGC6 |= SIM_SCGC6_FTM2;
   SIM_SCGC3 |= SIM_SCGC3_FTM2;  // FTM2's clock gate is in both SCGC3 and SCGC6
-  PORTB_PCR(0) = PORT_PCR_MUX(6) | PORT_PCR_PE | PORT_PCR_PS;   // FTM1_QD_PHA
-  PORTB_PCR(1) = PORT_PCR_MUX(6) | PORT_PCR_PE | PORT_PCR_PS;   // FTM1_QD_PHB
-  PORTB_PCR(18) = PORT_PCR_MUX(6) | PORT_PCR_PE | PORT_PCR_PS;  // FTM2_QD_PHA
-  PORTB_PCR(19) = PORT_PCR_MUX(6) | PORT_PCR_PE | PORT_PCR_PS;  // FTM2_QD_PHB
-  quadrature_init(FTM1_BASE);
+  for (const PinMux& p : {kYawPha, kYawPhb}) PORTB_PCR(p.pin) = PORT_PCR_MUX(p.mux) | PORT_PCR_PE | PORT_PCR_PS;
   quadrature_init(FTM2_BASE);
+  for (const PinMux& p : {kPitchA, kPitchB})
+    PORTC_PCR(p.pin) = PORT_PCR_MUX(p.mux) | PORT_PCR_PE | PORT_PCR_PS | PORT_PCR_IRQC(PORT_PCR_IRQC_EITHER_EDGE);
+  PORTC_ISFR = (1u << kPitchA.pin) | (1u << kPitchB.pin);
+  const std::uint32_t pdir = GPIOC_PDIR;
+  g_pitch_decoder.reset(pin_level(pdir, kPitchA), pin_level(pdir, kPitchB));
+  heli::rt::nvic_enable(k64::kIrqPortC, 0);
 }
 
 void pwm_init() {
   SIM_SCGC5 |= SIM_SCGC5_PORTC;
   SIM_SCGC6 |= SIM_SCGC6_FTM0;
-  PORTC_PCR(2) = PORT_PCR_MUX(4);  // FTM0_CH1
-  PORTC_PCR(3) = PORT_PCR_MUX(4);  // FTM0_CH2
+  PORTC_PCR(kPitchEsc.pin) = PORT_PCR_MUX(kPitchEsc.mux);  // FTM0_CH1
+  PORTC_PCR(kYawEsc.pin) = PORT_PCR_MUX(kYawEsc.mux);      // FTM0_CH2
   FTM_MODE(FTM0_BASE) = FTM_MODE_WPDIS;  // FTMEN = 0: CnV writes take effect at the period end
   FTM_SC(FTM0_BASE) = 0;
   FTM_CNTIN(FTM0_BASE) = 0;
@@ -141,10 +171,9 @@ void clock_init() {
 
 void K64fBoard::init(double Ts) {
   dwt_init();
-  uart0_init();
+  uart0_init(kBaud);
   encoders_init();
   pwm_init();
-  last_pitch_ = std::uint16_t(FTM_CNT(FTM1_BASE));
   last_yaw_ = std::uint16_t(FTM_CNT(FTM2_BASE));
   pit_init(Ts);
 }
@@ -189,14 +218,14 @@ std::uint32_t K64fBoard::wait_for_tick() {
 }
 
 void K64fBoard::read_encoders(std::int32_t& pitch, std::int32_t& yaw) {
-  // 16-bit counters extended to 32 bits: valid while < 32768 counts pass between two reads.
-  const std::uint16_t p = std::uint16_t(FTM_CNT(FTM1_BASE)), y = std::uint16_t(FTM_CNT(FTM2_BASE));
-  pitch_ += kPitchEncoderSign * std::int16_t(std::uint16_t(p - last_pitch_));
+  // FTM2's 16-bit counter extended to 32 bits: valid while < 32768 counts pass between two reads.
+  const std::uint16_t y = std::uint16_t(FTM_CNT(FTM2_BASE));
   yaw_ += kYawEncoderSign * std::int16_t(std::uint16_t(y - last_yaw_));
-  last_pitch_ = p;
   last_yaw_ = y;
-  pitch = pitch_;
   yaw = yaw_;
+  heli::rt::disable_irq();
+  pitch = kPitchEncoderSign * g_pitch_decoder.count();
+  heli::rt::enable_irq();
 }
 
 void K64fBoard::set_motors(float pitch, float yaw) {
@@ -234,27 +263,41 @@ std::uint32_t K64fBoard::cycles_per_second() { return kCoreClockHz; }
 
 using namespace heli::k64f;
 
+namespace {
+void rx_push(std::uint8_t byte) {
+  const std::uint16_t head = g_rx.head;
+  if (std::uint16_t(head - g_rx.tail) < kRxBufferSize) {
+    g_rx.data[head & (kRxBufferSize - 1)] = byte;
+    g_rx.head = std::uint16_t(head + 1);
+  } else {
+    g_rx_dropped = g_rx_dropped + 1;  // the decoder sees a broken frame and resynchronises
+  }
+}
+}  // namespace
+
 extern "C" void UART0_RX_TX_IRQHandler() {
   const std::uint8_t s1 = UART0_S1;
   if (s1 & (UART_S1_RDRF | UART_S1_OR | UART_S1_FE | UART_S1_NF | UART_S1_PF)) {
-    const std::uint8_t byte = UART0_D;  // reading S1 then D clears RDRF and the error flags
-    if ((s1 & UART_S1_RDRF) && !(s1 & UART_S1_FE)) {
-      const std::uint16_t head = g_rx.head;
-      if (std::uint16_t(head - g_rx.tail) < kRxBufferSize) {
-        g_rx.data[head & (kRxBufferSize - 1)] = byte;
-        g_rx.head = std::uint16_t(head + 1);
-      } else {
-        g_rx_dropped = g_rx_dropped + 1;  // the decoder sees a broken frame and resynchronises
-      }
+    // Reading S1 then D clears RDRF and the error flags; with the FIFO every waiting byte is read.
+    std::uint32_t n = g_tx_fifo_depth != 0 ? UART0_RCFIFO : 1u;
+    if (n == 0) n = 1;
+    for (std::uint32_t i = 0; i < n; ++i) {
+      const std::uint8_t byte = UART0_D;
+      if (i == 0 && (s1 & UART_S1_FE)) continue;  // the errors belong to the oldest byte
+      rx_push(byte);
     }
   }
   if ((UART0_C2 & UART_C2_TIE) && (s1 & UART_S1_TDRE)) {
-    const std::uint16_t tail = g_tx.tail;
-    if (tail != g_tx.head) {
-      UART0_D = g_tx.data[tail & (kTxBufferSize - 1)];  // reading S1 (TDRE) then writing D clears TDRE
+    // Reading S1 (TDRE) then writing D clears TDRE; with the FIFO, fill it up.
+    const std::uint32_t room = g_tx_fifo_depth != 0 ? g_tx_fifo_depth - UART0_TCFIFO : 1u;
+    for (std::uint32_t i = 0; i < room; ++i) {
+      const std::uint16_t tail = g_tx.tail;
+      if (tail == g_tx.head) {
+        UART0_C2 &= ~UART_C2_TIE;
+        break;
+      }
+      UART0_D = g_tx.data[tail & (kTxBufferSize - 1)];
       g_tx.tail = std::uint16_t(tail + 1);
-    } else {
-      UART0_C2 &= ~UART_C2_TIE;
     }
   }
 }
@@ -262,6 +305,14 @@ extern "C" void UART0_RX_TX_IRQHandler() {
 extern "C" void UART0_ERR_IRQHandler() {
   (void)UART0_S1;  // error interrupts are not enabled; clear anything that got here
   (void)UART0_D;
+}
+
+// Both pitch encoder pins: clear the flags first, then read the pins, so that an edge after the
+// read raises the interrupt again and none is lost.
+extern "C" void PORTC_IRQHandler() {
+  PORTC_ISFR = PORTC_ISFR;
+  const std::uint32_t pdir = GPIOC_PDIR;
+  g_pitch_decoder.update(pin_level(pdir, kPitchA), pin_level(pdir, kPitchB));
 }
 
 extern "C" void PIT0_IRQHandler() {

@@ -1,5 +1,5 @@
 // The FRDM-K64F implementation of heli::fw::Board: register-level, interrupt-driven UART0,
-// FTM1/FTM2 quadrature decoders, FTM0 ESC PWM, PIT0 control tick, DWT cycle counter, WDOG.
+// FTM2 quadrature decoder (yaw), pin-interrupt quadrature decoder (pitch), FTM0 ESC PWM, PIT0 control tick, DWT cycle counter, WDOG.
 #pragma once
 
 #include <cstddef>
@@ -32,8 +32,8 @@ class K64fBoard final : public fw::Board {
   std::uint32_t overruns() const { return overruns_; }
 
  private:
-  std::uint16_t last_pitch_ = 0, last_yaw_ = 0;
-  std::int32_t pitch_ = 0, yaw_ = 0;
+  std::uint16_t last_yaw_ = 0;
+  std::int32_t yaw_ = 0;
   std::uint32_t overruns_ = 0;
 };
 

@@ -43,7 +43,6 @@
 #define SIM_SCGC5_PORTC (1u << 11)
 #define SIM_SCGC6_PIT (1u << 23)
 #define SIM_SCGC6_FTM0 (1u << 24)
-#define SIM_SCGC6_FTM1 (1u << 25)
 #define SIM_SCGC6_FTM2 (1u << 26)
 #define SIM_CLKDIV1_OUTDIV1(x) (std::uint32_t(x) << 28)  // core/system clock
 #define SIM_CLKDIV1_OUTDIV2(x) (std::uint32_t(x) << 24)  // bus clock
@@ -54,9 +53,15 @@
 #define PORTA_PCR(n) K64_REG32(0x40049000 + 4 * (n))
 #define PORTB_PCR(n) K64_REG32(0x4004A000 + 4 * (n))
 #define PORTC_PCR(n) K64_REG32(0x4004B000 + 4 * (n))
+#define PORTC_ISFR K64_REG32(0x4004B0A0)  // interrupt status flags, write 1 to clear
 #define PORT_PCR_MUX(x) (std::uint32_t(x) << 8)
+#define PORT_PCR_IRQC(x) (std::uint32_t(x) << 16)
+#define PORT_PCR_IRQC_EITHER_EDGE 0xBu
 #define PORT_PCR_PE (1u << 1)
 #define PORT_PCR_PS (1u << 0)  // 1 = pull-up
+
+// --- GPIO (chapter 55) -------------------------------------------------------------------------
+#define GPIOC_PDIR K64_REG32(0x400FF090)  // GPIOC base 0x400FF080 + PDIR 0x10
 
 // --- MCG (chapter 25), 8-bit registers ---------------------------------------------------------
 #define MCG_C1 K64_REG8(0x40064000)
@@ -96,6 +101,16 @@
 #define UART0_D K64_REG8(0x4006A007)
 #define UART0_C4 K64_REG8(0x4006A00A)
 #define UART0_PFIFO K64_REG8(0x4006A010)
+#define UART0_CFIFO K64_REG8(0x4006A011)
+#define UART0_TWFIFO K64_REG8(0x4006A013)
+#define UART0_TCFIFO K64_REG8(0x4006A014)
+#define UART0_RWFIFO K64_REG8(0x4006A015)
+#define UART0_RCFIFO K64_REG8(0x4006A016)
+#define UART_PFIFO_TXFE 0x80u
+#define UART_PFIFO_TXFIFOSIZE(pfifo) (((pfifo) >> 4) & 0x7u)  // 0: 1 word, n > 0: 2^(n+1) words
+#define UART_PFIFO_RXFE 0x08u
+#define UART_CFIFO_TXFLUSH 0x80u
+#define UART_CFIFO_RXFLUSH 0x40u
 #define UART_C2_TIE 0x80u
 #define UART_C2_RIE 0x20u
 #define UART_C2_TE 0x08u
@@ -110,8 +125,7 @@
 
 // --- FTM0..FTM2 (chapter 40), 32-bit registers -------------------------------------------------
 #define FTM0_BASE 0x40038000u
-#define FTM1_BASE 0x40039000u
-#define FTM2_BASE 0x400B8000u
+#define FTM2_BASE 0x4003A000u  // NXP's MK64F12.h (0x400B8000 is a second bus alias)
 #define FTM_SC(b) K64_REG32((b) + 0x00)
 #define FTM_CNT(b) K64_REG32((b) + 0x04)
 #define FTM_MOD(b) K64_REG32((b) + 0x08)
@@ -150,6 +164,6 @@ namespace k64 {
 constexpr int kIrqCount = 86;
 constexpr int kIrqUart0RxTx = 31;
 constexpr int kIrqUart0Err = 32;
-constexpr int kIrqFtm0 = 42, kIrqFtm1 = 43, kIrqFtm2 = 44;
 constexpr int kIrqPit0 = 48;
+constexpr int kIrqPortC = 61;
 }  // namespace k64

@@ -13,6 +13,15 @@ constexpr std::uintptr_t kUart0 = 0x40004000;
 constexpr std::uintptr_t kUartData = kUart0 + 0x00, kUartState = kUart0 + 0x04, kUartCtrl = kUart0 + 0x08,
                          kUartIntStatus = kUart0 + 0x0C, kUartBauddiv = kUart0 + 0x10;
 constexpr std::uint32_t kStateTxFull = 1u << 0, kStateRxFull = 1u << 1;
+// An IRQ no device of the AN386 raises: the pin-interrupt stand-in of the pitch encoder, pended
+// by software (NVIC ISPR) for every edge the simulated encoder makes.
+constexpr int kPinEdgeIrq = 20;
+constexpr std::uintptr_t kNvicIspr = 0xE000E200;
+inline void pend_irq(int irq) {
+  rt::reg32(kNvicIspr + 4 * (irq / 32)) = 1u << (irq % 32);
+  rt::dsb();
+  rt::isb();  // taken here, before the next edge is made
+}
 constexpr std::uint32_t kCtrlTxEn = 1u << 0, kCtrlRxEn = 1u << 1, kCtrlTxIrq = 1u << 2, kCtrlRxIrq = 1u << 3;
 
 // BAUDDIV first, then enable (writing DATA while TX is disabled latches "TX full" forever).

@@ -1,6 +1,8 @@
 // heli_qemu.elf: the firmware core on mps2-an386, flying a simulated rig. The Board integrates
 // the nonlinear model (1)-(2) with RK4 (heli::rk4_step, 10 sub-steps per tick) between ticks and
-// turns the angles into quadrature counts; SysTick is the control tick (Ts of FirmwareConfig).
+// turns the angles into quadrature counts: yaw directly, pitch as pin edges whose interrupt (a
+// software-pended stand-in, IRQ 20) feeds the same QuadratureDecoder as on the K64F; SysTick is the
+// control tick (Ts of FirmwareConfig).
 //
 //   host over UART0:  qemu-system-arm -M mps2-an386 -display none -serial pty -kernel heli_qemu.elf
 //                     (QEMU prints the /dev/pts/N to open at 115200 8N1; the protocol frames flow)
@@ -14,6 +16,7 @@
 #include "../common/format.hpp"
 #include "../common/runtime.hpp"
 #include "heli/firmware/firmware.hpp"
+#include "heli/firmware/quadrature.hpp"
 #include "heli/model/nonlinear_model.hpp"
 #include "mps2.hpp"
 
@@ -30,6 +33,16 @@ struct Ring {
 Ring<256> g_rx;  // UART0 -> firmware
 Ring<1024> g_tx;  // firmware -> UART0
 volatile std::uint32_t g_ticks = 0;
+
+// The pitch encoder as on the K64F: two pins whose edges raise an interrupt that feeds the software
+// decoder. g_pins stands in for the GPIO input register (bit 1 = A, bit 0 = B).
+volatile std::uint32_t g_pins = 0;
+heli::fw::QuadratureDecoder g_pitch_decoder;
+volatile std::uint32_t g_pin_interrupts = 0;
+std::uint32_t pins_at(std::int32_t n) {
+  static constexpr std::uint8_t kCycle[4] = {0b00, 0b10, 0b11, 0b01};  // A leads B for +1
+  return kCycle[std::uint32_t(n) & 3u];
+}
 
 void uart_pump_tx() {
   while (g_tx.tail != g_tx.head && !(heli::rt::reg32(heli::mps2::kUartState) & heli::mps2::kStateTxFull)) {
@@ -52,8 +65,11 @@ class SimBoard final : public heli::fw::Board {
         x_.theta = x_.theta < 0 ? -kPitchStop : kPitchStop;
         x_.theta_dot = 0;
       }
+      make_pitch_edges();
     }
   }
+  // The encoder's count from the rig's angle, and the decoder's: equal unless an edge was lost.
+  std::int32_t pitch_true_counts() const { return std::int32_t(std::floor(x_.theta * counts_per_rad_)); }
   const heli::RigState& rig() const { return x_; }
 
   // Host -> firmware bytes of the scripted host.
@@ -65,7 +81,9 @@ class SimBoard final : public heli::fw::Board {
   }
 
   void read_encoders(std::int32_t& pitch, std::int32_t& yaw) override {
-    pitch = std::int32_t(std::floor(x_.theta * counts_per_rad_));
+    heli::rt::disable_irq();
+    pitch = g_pitch_decoder.count();
+    heli::rt::enable_irq();
     yaw = std::int32_t(std::floor(x_.psi * counts_per_rad_));
   }
   void set_motors(float pitch, float yaw) override { u_ = {pitch, yaw}; }
@@ -104,6 +122,16 @@ class SimBoard final : public heli::fw::Board {
   void kick_watchdog() override {}
 
  private:
+  // One pin change and one interrupt per count the pitch moved since the last call.
+  void make_pitch_edges() {
+    const std::int32_t target = pitch_true_counts();
+    while (edge_count_ != target) {
+      edge_count_ += target > edge_count_ ? 1 : -1;
+      g_pins = pins_at(edge_count_);
+      heli::mps2::pend_irq(heli::mps2::kPinEdgeIrq);
+    }
+  }
+
   heli::RigParameters params_;
   double Ts_, counts_per_rad_;
   bool uart_;
@@ -111,6 +139,7 @@ class SimBoard final : public heli::fw::Board {
   heli::MotorSignals u_{0, 0};
   std::uint8_t injected_[256];
   std::size_t injected_size_ = 0;
+  std::int32_t edge_count_ = 0;  // the rig starts at theta = 0: count 0, pins 00
 };
 
 heli::fw::Firmware g_firmware;
@@ -131,6 +160,12 @@ void send(SimBoard& board, heli::proto::Message m, std::uint16_t& seq) {
 }  // namespace
 
 extern "C" void SysTick_Handler() { g_ticks = g_ticks + 1; }
+
+extern "C" void PinEdge_IRQHandler() {
+  const std::uint32_t pins = g_pins;
+  g_pitch_decoder.update(pins & 2u, pins & 1u);
+  g_pin_interrupts = g_pin_interrupts + 1;
+}
 
 extern "C" void UART0_IRQHandler() {
   while (heli::rt::reg32(heli::mps2::kUartState) & heli::mps2::kStateRxFull) {
@@ -155,6 +190,8 @@ int main() {
     return 2;
   }
   static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !selftest);
+  g_pitch_decoder.reset(false, false);
+  heli::rt::nvic_enable(heli::mps2::kPinEdgeIrq, 0);
   if (!selftest) {
     heli::rt::nvic_enable(0, 1);
     heli::rt::nvic_enable(1, 1);
@@ -216,7 +253,18 @@ int main() {
     if (t >= duration) {
       const double e_theta = std::fabs(board.rig().theta - script[2].theta);
       const double e_psi = std::fabs(board.rig().psi - script[2].psi);
-      const bool ok = g_firmware.state() == heli::proto::BoardState::running && e_theta < 0.03 && e_psi < 0.05;
+      const bool decoded = g_pitch_decoder.count() == board.pitch_true_counts() &&
+                           g_pitch_decoder.illegal_transitions() == 0 && g_pin_interrupts > 0;
+      const bool ok = g_firmware.state() == heli::proto::BoardState::running && e_theta < 0.03 && e_psi < 0.05 && decoded;
+      print("pitch decoder (pin-interrupt stand-in): ");
+      print_fixed(double(g_pin_interrupts), 0);
+      print(" edges, count ");
+      print_fixed(double(g_pitch_decoder.count()), 0);
+      print(" (encoder ");
+      print_fixed(double(board.pitch_true_counts()), 0);
+      print("), illegal transitions ");
+      print_fixed(double(g_pitch_decoder.illegal_transitions()), 0);
+      print("\r\n");
       print("final error theta ");
       print_fixed(e_theta, 4);
       print(" rad, psi ");

@@ -1,4 +1,5 @@
-// mps2-an386 reset and vector table (16 exceptions + 32 IRQs; UART0 interrupts are IRQ 0/1).
+// mps2-an386 reset and vector table (16 exceptions + 32 IRQs; UART0 interrupts are IRQ 0/1, the
+// pin-interrupt stand-in of the pitch encoder is IRQ 20).
 #include <cstdint>
 
 #include "../common/runtime.hpp"
@@ -13,6 +14,7 @@ void Fatal_Fault();
 void Default_Handler();
 void SysTick_Handler() __attribute__((weak, alias("Default_Handler")));
 void UART0_IRQHandler() __attribute__((weak, alias("Default_Handler")));
+void PinEdge_IRQHandler() __attribute__((weak, alias("Default_Handler")));
 }
 
 using Handler = void (*)();
@@ -32,6 +34,7 @@ constexpr VectorTable make_vectors() {
   v.irqs[0] = UART0_IRQHandler;  // UART0 RX and TX (QEMU: TX = 2n, RX = 2n + 1; either way)
   v.irqs[1] = UART0_IRQHandler;
   v.irqs[12] = UART0_IRQHandler;  // combined overflow
+  v.irqs[heli::mps2::kPinEdgeIrq] = PinEdge_IRQHandler;
   return v;
 }
 

@@ -2,7 +2,6 @@
 
 #include <fcntl.h>
 #include <poll.h>
-#include <termios.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,25 +12,12 @@
 
 #include "heli/common/node.hpp"
 #include "heli/controller/setpoint_schedule.hpp"
+#include "heli/protocol/link_rate.hpp"
 
 namespace heli {
 namespace {
 
 using topics::NodeStateValue;
-
-speed_t baud_constant(int baud) {
-  switch (baud) {
-    case 9600: return B9600;
-    case 19200: return B19200;
-    case 38400: return B38400;
-    case 57600: return B57600;
-    case 115200: return B115200;
-    case 230400: return B230400;
-    case 460800: return B460800;
-    case 921600: return B921600;
-    default: return 0;
-  }
-}
 
 class Gateway {
  public:
@@ -310,41 +296,15 @@ class Gateway {
 
 }  // namespace
 
-int open_serial(const std::string& port, int baud, std::string& error) {
-  const speed_t speed = baud_constant(baud);
-  if (speed == 0) {
-    error = "unsupported baud rate " + std::to_string(baud);
-    return -1;
-  }
-  const int fd = ::open(port.c_str(), O_RDWR | O_NOCTTY | O_NONBLOCK);
-  if (fd < 0) {
-    error = std::strerror(errno);
-    return -1;
-  }
-  termios t{};
-  if (tcgetattr(fd, &t) != 0) {
-    error = std::string("not a serial device: ") + std::strerror(errno);
-    ::close(fd);
-    return -1;
-  }
-  cfmakeraw(&t);
-  t.c_cflag |= CLOCAL | CREAD;
-  cfsetispeed(&t, speed);
-  cfsetospeed(&t, speed);
-  if (tcsetattr(fd, TCSANOW, &t) != 0) {
-    error = std::string("cannot configure: ") + std::strerror(errno);
-    ::close(fd);
-    return -1;
-  }
-  return fd;
-}
-
 int run_gateway(const Config& config, const GatewayOptions& options) {
-  std::string error;
-  if (baud_constant(options.baud) == 0) {
-    node_logger("gateway")->error("--baud {}: unsupported (use 9600 ... 921600)", options.baud);
+  if (!proto::supported_baud(options.baud)) {
+    node_logger("gateway")->error("--baud {}: {}", options.baud, baud_refusal());
     return 2;
   }
+  const std::uint32_t needed = proto::required_baud(config.mpc.Ts, options.mode);
+  if (needed == 0 || std::uint32_t(options.baud) < needed)
+    node_logger("gateway")->warn("--baud {} is too slow for Ts = {} s in this mode: the board will drop frames (see the "
+                                 "rate table in firmware/README.md)", options.baud, config.mpc.Ts);
   return Gateway(config, options).run();
 }
 

@@ -20,8 +20,11 @@ struct GatewayOptions {
   double startup_timeout = 30;        // s
 };
 
-// Opens `port` raw at `baud` (termios); -1 and a reason when it cannot.
+// Opens `port` raw 8N1 at `baud` (one of proto::kBaudRates); -1 and a reason when it cannot.
 int open_serial(const std::string& port, int baud, std::string& error);
+
+// Why a --baud is refused: the rates OpenSDA's USB-serial bridge reproduces, and what else does.
+std::string baud_refusal();
 
 int run_gateway(const Config& config, const GatewayOptions& options);
 

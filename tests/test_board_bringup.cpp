@@ -1,0 +1,63 @@
+// Bringing up a real board: the baud rates the link accepts end to end (gateway, sim, the serial
+// device itself).
+#include <asm/termbits.h>
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <sys/ioctl.h>
+
+#include <cstdlib>
+
+#include "heli/gateway/gateway.hpp"
+#include "process_support.hpp"
+
+namespace heli {
+namespace {
+
+using test::Process;
+
+TEST(BoardBaud, GatewayRefusesARateTheUsbBridgeCannotMake) {
+  const std::string dir = test::make_test_dir("baud-gateway");
+  Process gateway({"gateway", "--port", "/dev/null", "--baud", "460800", "--domain", "140"}, dir, "gateway");
+  ASSERT_TRUE(gateway.wait(20));
+  EXPECT_EQ(gateway.exit_code(), 2);
+  EXPECT_NE(gateway.err().find("--baud 460800: not a rate the board's USB-serial bridge (OpenSDA) reproduces"),
+            std::string::npos)
+      << gateway.err();
+  EXPECT_NE(gateway.err().find("115200, 230400, 250000, 500000 or 1000000"), std::string::npos);
+}
+
+TEST(BoardBaud, SimRefusesItBeforeStartingAnything) {
+  const std::string dir = test::make_test_dir("baud-sim");
+  Process sim({"sim", "--rig", "virtual", "--baud", "921600", "--domain", "141", "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(20));
+  EXPECT_EQ(sim.exit_code(), 2);
+  EXPECT_NE(sim.err().find("--baud 921600: not a rate"), std::string::npos) << sim.err();
+  EXPECT_FALSE(std::filesystem::exists(dir + "/run")) << "a run was started";
+}
+
+TEST(BoardBaud, EveryAcceptedRateIsSetOnTheDeviceEvenWithoutATermiosConstant) {
+  const int master = posix_openpt(O_RDWR | O_NOCTTY);
+  ASSERT_GE(master, 0);
+  ASSERT_EQ(grantpt(master), 0);
+  ASSERT_EQ(unlockpt(master), 0);
+  const std::string slave = ptsname(master);
+  for (const int baud : {115200, 230400, 250000, 500000, 1000000}) {
+    std::string error;
+    const int fd = open_serial(slave, baud, error);
+    ASSERT_GE(fd, 0) << baud << ": " << error;
+    termios2 t{};
+    ASSERT_EQ(ioctl(fd, TCGETS2, &t), 0);
+    EXPECT_EQ(t.c_ospeed, speed_t(baud));
+    EXPECT_EQ(t.c_ispeed, speed_t(baud));
+    EXPECT_EQ(t.c_cflag & CSIZE, tcflag_t(CS8));
+    EXPECT_EQ(t.c_lflag & ICANON, tcflag_t(0));
+    ::close(fd);
+  }
+  std::string error;
+  EXPECT_LT(open_serial(slave, 460800, error), 0);
+  EXPECT_NE(error.find("8.5 %"), std::string::npos) << error;
+  ::close(master);
+}
+
+}  // namespace
+}  // namespace heli
