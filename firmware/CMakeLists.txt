@@ -39,7 +39,7 @@ find_program(HELI_QEMU qemu-system-arm)
 add_compile_options(-Wall -Wextra)
 
 # The portable core: firmware + protocol + the header-only math (model, estimator, controller).
-add_library(heli_fw_core STATIC "${HELI_FIRMWARE_CORE_SOURCE}" "${HELI_PROTOCOL_SOURCE}" common/runtime.cpp)
+add_library(heli_fw_core STATIC "${HELI_FIRMWARE_CORE_SOURCE}" "${HELI_PROTOCOL_SOURCE}" common/runtime.cpp common/fault.cpp)
 target_include_directories(heli_fw_core PUBLIC
   core/include "${HELI_ROOT}/protocol/include" "${HELI_ROOT}/controller/include"
   "${HELI_ROOT}/estimator/include" "${HELI_ROOT}/model/include")
@@ -65,16 +65,44 @@ function(heli_image name script)
             -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_image.cmake)
 endfunction()
 
+# vector_check(<image> <entries> <default handler> <reserved entries> <entry=handler,...>): the
+# vector table's layout after linking (cmake/check_vectors.cmake), as a post-build step and a test.
+function(vector_check name entries default reserved expect)
+  set(args -DNM=${CMAKE_NM} -DOBJCOPY=${CMAKE_OBJCOPY} -DENTRIES=${entries} -DDEFAULT=${default}
+           -DRESERVED=${reserved} -DEXPECT=${expect})
+  set(${name}_vector_args ${args} PARENT_SCOPE)
+  add_custom_command(TARGET ${name} POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:${name}> ${args} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_vectors.cmake
+    VERBATIM)
+  add_test(NAME ${name}_vector_check
+    COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:${name}> ${args} -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_vectors.cmake)
+endfunction()
+# Cortex-M4 exceptions: entries 7-10 and 13 are reserved; IRQ n is entry 16 + n.
+set(HELI_RESERVED_VECTORS "7,8,9,10,13")
+set(HELI_EXCEPTION_VECTORS "0=__stack_top,1=Reset_Handler,2=NMI_Handler,3=HardFault_Handler,4=MemManage_Handler,5=BusFault_Handler,6=UsageFault_Handler,11=SVC_Handler,12=DebugMon_Handler,14=PendSV_Handler,15=SysTick_Handler")
+
 # --- NXP FRDM-K64F ------------------------------------------------------------------------------
 heli_image(heli_k64f "${CMAKE_CURRENT_SOURCE_DIR}/k64f/k64f.ld"
   k64f/startup.cpp k64f/board_k64f.cpp k64f/main.cpp)
 target_compile_definitions(heli_k64f PRIVATE HELI_BAUD=${HELI_BAUD})
+# IRQs: UART0 RX/TX 31, UART0 error 32, PIT0 48, PORTC (pitch encoder) 61.
+vector_check(heli_k64f 102 Default_Handler ${HELI_RESERVED_VECTORS}
+  "${HELI_EXCEPTION_VECTORS},47=UART0_RX_TX_IRQHandler,48=UART0_ERR_IRQHandler,64=PIT0_IRQHandler,77=PORTC_IRQHandler")
+# The check fails on an image whose DebugMon handler sits at entry 13 (reserved) instead of 12.
+add_test(NAME vector_check_rejects_a_misplaced_handler
+  COMMAND ${CMAKE_COMMAND} -DELF=$<TARGET_FILE:heli_k64f> -DOBJCOPY=${CMAKE_OBJCOPY} "-DCHECK_ARGS=${heli_k64f_vector_args}"
+          -DCHECK=${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_vectors.cmake -DFROM=12 -DTO=13
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/test_vector_check.cmake)
+set_tests_properties(vector_check_rejects_a_misplaced_handler PROPERTIES PASS_REGULAR_EXPRESSION "RESULT: the misplaced handler")
 add_custom_command(TARGET heli_k64f POST_BUILD
   COMMAND ${CMAKE_OBJCOPY} -O binary $<TARGET_FILE:heli_k64f> $<TARGET_FILE_DIR:heli_k64f>/heli_k64f.bin
   VERBATIM)
 
 # --- QEMU mps2-an386 ---------------------------------------------------------------------------
 heli_image(heli_qemu "${CMAKE_CURRENT_SOURCE_DIR}/qemu/mps2.ld" qemu/startup.cpp qemu/sim_main.cpp)
+# IRQs: UART0 TX 0, RX 1, overflow 12; the pitch encoder's pin-interrupt stand-in 20.
+set(HELI_QEMU_VECTORS "${HELI_EXCEPTION_VECTORS},16=UART0_IRQHandler,17=UART0_IRQHandler,28=UART0_IRQHandler,36=PinEdge_IRQHandler")
+vector_check(heli_qemu 48 Default_Handler ${HELI_RESERVED_VECTORS} "${HELI_QEMU_VECTORS}")
 
 set(HELI_QP_HEADER "${CMAKE_CURRENT_BINARY_DIR}/generated/mpc_qp_cases.hpp")
 add_custom_command(OUTPUT "${HELI_QP_HEADER}"
@@ -86,6 +114,7 @@ add_custom_command(OUTPUT "${HELI_QP_HEADER}"
 heli_image(heli_qemu_bench "${CMAKE_CURRENT_SOURCE_DIR}/qemu/mps2.ld"
   qemu/startup.cpp qemu/bench_main.cpp "${HELI_QP_HEADER}")
 target_include_directories(heli_qemu_bench PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/generated")
+vector_check(heli_qemu_bench 48 Default_Handler ${HELI_RESERVED_VECTORS} "${HELI_QEMU_VECTORS}")
 # The QEMU images get the same checks and budgets (the bench carries ~50 KB of QP data).
 
 if(HELI_QEMU)
@@ -102,6 +131,19 @@ if(HELI_QEMU)
                     COMMENT "The firmware flying the simulated rig in QEMU (scripted host)")
   add_test(NAME qemu_selftest COMMAND ${sim_cmd})
   set_tests_properties(qemu_selftest PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
+  # A deliberate HardFault and a deliberate NMI: motors off and a reset, then the next boot finds
+  # the ESC outputs off and reports the fault record over the protocol (qemu/sim_main.cpp).
+  foreach(kind hardfault nmi)
+    set(exception 3)
+    if(kind STREQUAL "nmi")
+      set(exception 2)
+    endif()
+    add_test(NAME qemu_fault_${kind}
+             COMMAND ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu> -DICOUNT=shift=0,sleep=off
+                     "-DAPPEND=fault ${kind}" -DREBOOT=ON -DTIMEOUT=60 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
+    set_tests_properties(qemu_fault_${kind} PROPERTIES TIMEOUT 90 PASS_REGULAR_EXPRESSION
+      "ESC outputs before the fault 1400 us / 1400 us.*FAULT: exception ${exception}, ESC outputs 1000 us / 1000 us; resetting.*boot 2: ESC outputs at boot 1000 us / 1000 us, fault record: exception ${exception}, faults 1.*FaultReport frame on the UART: yes.*RESULT: PASS")
+  endforeach()
 else()
   message(WARNING "qemu-system-arm not found: the QEMU tests are not registered")
 endif()

@@ -59,5 +59,16 @@ TEST(BoardBaud, EveryAcceptedRateIsSetOnTheDeviceEvenWithoutATermiosConstant) {
   ::close(master);
 }
 
+TEST(BoardFault, TheRecordIsDescribedWithTheRegisterBitsByName) {
+  const proto::FaultReport r{3, (1u << 17) | (1u << 25), 1u << 30, 0, 0, 0x00001234u, 0xFFFFFFF9u, 0x61000000u, 2};
+  const std::string text = describe_fault(r);
+  EXPECT_NE(text.find("HardFault (exception 3) at pc 0x00001234"), std::string::npos) << text;
+  EXPECT_NE(text.find("CFSR 0x02020000 [INVSTATE DIVBYZERO]"), std::string::npos) << text;
+  EXPECT_NE(text.find("HFSR 0x40000000 [FORCED]"), std::string::npos) << text;
+  EXPECT_NE(text.find("2 fault reset(s) since power-on"), std::string::npos) << text;
+  EXPECT_NE(describe_fault({2, 0, 0, 0, 0, 0, 0, 0, 1}).find("NMI"), std::string::npos);
+  EXPECT_NE(describe_fault({16 + 61, 0, 0, 0, 0, 0, 0, 0, 1}).find("unexpected interrupt"), std::string::npos);
+}
+
 }  // namespace
 }  // namespace heli

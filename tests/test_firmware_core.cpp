@@ -4,8 +4,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <vector>
 
+#include "heli/firmware/fault_record.hpp"
 #include "heli/firmware/firmware.hpp"
 
 namespace heli::fw {
@@ -197,6 +199,46 @@ TEST_F(FirmwareCore, GarbageOnTheUartIsCountedAndDoesNotDisturbTheLoop) {
   EXPECT_GT(firmware.link_counters().bad(), 0u);
   EXPECT_GE(firmware.link_counters().frames_ok, 20u);
   EXPECT_NEAR(board.motors[0], 28.0f, 1e-4);
+}
+
+TEST_F(FirmwareCore, AFaultRecordIsReportedAfterEveryStatusAndOnlyThen) {
+  for (int i = 0; i < 25; ++i) firmware.step(board);  // 1.25 s: the first Status and one more
+  for (const auto& m : board.sent()) EXPECT_NE(m.id, proto::MsgId::fault_report);
+  const proto::FaultReport report{3, 0x00000400u, 0x40000000u, 0, 0, 0x1234u, 0xFFFFFFF9u, 0x61000000u, 2};
+  firmware.report_fault(report);
+  for (int i = 0; i < 40; ++i) firmware.step(board);  // 2 s
+  const std::vector<proto::Message> sent = board.sent();
+  int statuses = 0, reports = 0;
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    if (sent[i].id == proto::MsgId::status) {
+      ++statuses;
+      ASSERT_LT(i + 1, sent.size());
+      EXPECT_EQ(sent[i + 1].id, proto::MsgId::fault_report);
+    }
+    if (sent[i].id != proto::MsgId::fault_report) continue;
+    ++reports;
+    const proto::FaultReport& r = sent[i].fault_report;
+    EXPECT_EQ(r.exception, 3);
+    EXPECT_EQ(r.cfsr, report.cfsr);
+    EXPECT_EQ(r.pc, report.pc);
+    EXPECT_EQ(r.faults, 2u);
+  }
+  EXPECT_EQ(statuses, 2);
+  EXPECT_EQ(reports, statuses);
+}
+
+TEST(FaultRecord, OnlyASealedRecordIsValidAndTheCountGoesOn) {
+  FaultRecord r;
+  std::memset(static_cast<void*>(&r), 0xA5, sizeof r);  // what power-on may leave
+  EXPECT_FALSE(fault_record_valid(r));
+  fault_record_store(r, {2, 0, 0, 0, 0, 0x100u, 0, 0, 0});
+  EXPECT_TRUE(fault_record_valid(r));
+  EXPECT_EQ(r.report.faults, 1u);
+  fault_record_store(r, {3, 1, 2, 3, 4, 0x200u, 5, 6, 0});
+  EXPECT_EQ(r.report.faults, 2u);
+  EXPECT_EQ(r.report.exception, 3);
+  r.report.pc ^= 1;  // one flipped bit
+  EXPECT_FALSE(fault_record_valid(r));
 }
 
 TEST(FirmwareCoreConfig, RejectsAnInvalidConfiguration) {

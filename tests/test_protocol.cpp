@@ -87,6 +87,14 @@ Message blank(MsgId id, std::uint16_t seq) {
         return fail("counters");
       break;
     }
+    case MsgId::fault_report: {
+      const FaultReport &x = a.fault_report, &y = b.fault_report;
+      if (x.exception != y.exception) return fail("exception");
+      if (x.cfsr != y.cfsr || x.hfsr != y.hfsr || x.mmfar != y.mmfar || x.bfar != y.bfar) return fail("status registers");
+      if (x.pc != y.pc || x.lr != y.lr || x.xpsr != y.xpsr) return fail("stacked registers");
+      if (x.faults != y.faults) return fail("faults");
+      break;
+    }
     default:
       return fail("unknown id");
   }
@@ -188,6 +196,12 @@ std::vector<Message> every_message() {
       m.status = {s, seq % 2 ? Mode::onboard_mpc : Mode::host_control, f, 0xFFFFFFFFu, seq, 0x01020304u};
       v.push_back(m);
     }
+  m = blank(MsgId::fault_report, 0x0400);
+  m.fault_report = {3, 0x00000400u, 0x40000000u, 0xE000EDF8u, 0xFFFFFFFFu, 0x00001235u, 0xFFFFFFF9u, 0x61000000u, 1};
+  v.push_back(m);
+  m = blank(MsgId::fault_report, 0x0401);
+  m.fault_report = {0xFF, 0, 0, 0, 0, 0, 0, 0, 0xFFFFFFFFu};  // zeros: the longest COBS expansion
+  v.push_back(m);
   return v;
 }
 
@@ -220,7 +234,7 @@ TEST(Protocol, FrameLengthsFollowThePayloadTable) {
   const struct { MsgId id; std::size_t payload; } table[] = {
       {MsgId::arm, 1},          {MsgId::disarm, 0},       {MsgId::motor_command, 12},
       {MsgId::setpoint, 8},     {MsgId::heartbeat, 0},    {MsgId::measurement, 20},
-      {MsgId::telemetry, 42},   {MsgId::status, 15}};
+      {MsgId::telemetry, 42},   {MsgId::status, 15},      {MsgId::fault_report, 33}};
   for (const auto& row : table) {
     Message m = blank(row.id, 0x0101);
     if (row.id == MsgId::status) m.status.state = BoardState::running;
@@ -462,7 +476,7 @@ TEST(Protocol, UnknownIdsAreCounted) {
   FrameDecoder d;
   int unknown = 0;
   for (int id = 0; id < 256; ++id) {
-    const bool known = (id >= 0x01 && id <= 0x05) || (id >= 0x81 && id <= 0x83);
+    const bool known = (id >= 0x01 && id <= 0x05) || (id >= 0x81 && id <= 0x84);
     if (known) continue;
     EXPECT_TRUE(decode_all(d, raw_frame(kVersion, static_cast<std::uint8_t>(id), 0, {})).empty());
     ++unknown;
@@ -476,7 +490,7 @@ TEST(Protocol, UnknownIdsAreCounted) {
 
 TEST(Protocol, WrongPayloadLengthIsALengthError) {
   const struct { std::uint8_t id; std::size_t length; } table[] = {
-      {0x01, 1}, {0x02, 0}, {0x03, 12}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}};
+      {0x01, 1}, {0x02, 0}, {0x03, 12}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}, {0x84, 33}};
   for (const auto& row : table) {
     FrameDecoder d;
     int wrong = 0;

@@ -2,6 +2,7 @@
 
 #include <initializer_list>
 
+#include "../common/fault.hpp"
 #include "../common/runtime.hpp"
 #include "config.hpp"
 #include "heli/firmware/quadrature.hpp"
@@ -33,6 +34,7 @@ bool pin_level(std::uint32_t pdir, const PinMux& p) { return (pdir >> p.pin) & 1
 constexpr std::uint32_t kPwmClockHz = kBusClockHz >> kPwmPrescalerShift;
 constexpr std::uint32_t kPwmMod = kPwmClockHz / kPwmHz - 1;  // 37499
 static_assert(kPwmMod <= 0xFFFF, "FTM counters are 16 bits");
+constexpr std::uint32_t kMotorsOffCounts = std::uint32_t(kPwmClockHz / 1'000'000.0 * kPulseMinUs + 0.5);  // 1875
 
 std::uint32_t pulse_counts(float percent) {
   if (!(percent > 0.0f)) percent = 0.0f;  // NaN -> stopped
@@ -118,7 +120,7 @@ void pwm_init() {
   FTM_MOD(FTM0_BASE) = kPwmMod;
   for (const int ch : {kPitchEscChannel, kYawEscChannel}) {
     FTM_CnSC(FTM0_BASE, ch) = FTM_CnSC_MSB | FTM_CnSC_ELSB;  // edge-aligned, high-true pulses
-    FTM_CnV(FTM0_BASE, ch) = pulse_counts(0);                // 1000 us: ESC armed, motor stopped
+    FTM_CnV(FTM0_BASE, ch) = kMotorsOffCounts;               // 1000 us: ESC armed, motor stopped
   }
   FTM_SC(FTM0_BASE) = FTM_SC_CLKS(1) | FTM_SC_PS(kPwmPrescalerShift);
 }
@@ -178,21 +180,26 @@ void K64fBoard::init(double Ts) {
   pit_init(Ts);
 }
 
-void K64fBoard::start_watchdog(double Ts) {
-  std::uint32_t ms = std::uint32_t(Ts * 1000.0 * kWatchdogTicks + 0.5);
-  if (ms < kWatchdogMinTimeoutMs) ms = kWatchdogMinTimeoutMs;
+void watchdog_configure(std::uint32_t timeout_ms) {
   heli::rt::disable_irq();  // unlock, then every write within the 256-bus-clock window
   WDOG_UNLOCK = WDOG_UNLOCK_KEY1;
   WDOG_UNLOCK = WDOG_UNLOCK_KEY2;
   __asm volatile("nop\n nop");
-  WDOG_TOVALH = std::uint16_t(ms >> 16);
-  WDOG_TOVALL = std::uint16_t(ms & 0xFFFF);
+  WDOG_TOVALH = std::uint16_t(timeout_ms >> 16);
+  WDOG_TOVALL = std::uint16_t(timeout_ms & 0xFFFF);
   WDOG_WINH = 0;
   WDOG_WINL = 0;
   WDOG_PRESC = 0;  // reset value 0x0400 divides by 5: LPO 1 kHz undivided, 1 count = 1 ms
-  // LPO source (CLKSRC = 0), runs in wait (WFI) mode, not in stop or debug; no window, no IRQ.
+  // LPO source (CLKSRC = 0), runs in wait (WFI) mode, not in stop or debug; no window, no IRQ;
+  // ALLOWUPDATE stays set so that main() can re-time it.
   WDOG_STCTRLH = WDOG_STCTRLH_RESERVED8 | WDOG_STCTRLH_WAITEN | WDOG_STCTRLH_ALLOWUPDATE | WDOG_STCTRLH_WDOGEN;
   heli::rt::enable_irq();
+}
+
+void K64fBoard::start_watchdog(double Ts) {
+  std::uint32_t ms = std::uint32_t(Ts * 1000.0 * kWatchdogTicks + 0.5);
+  if (ms < kWatchdogMinTimeoutMs) ms = kWatchdogMinTimeoutMs;
+  watchdog_configure(ms);
 }
 
 void K64fBoard::kick_watchdog() {
@@ -262,6 +269,29 @@ std::uint32_t K64fBoard::cycles_per_second() { return kCoreClockHz; }
 }  // namespace heli::k64f
 
 using namespace heli::k64f;
+
+// Fault path (common/fault.hpp). FTM0 with FTMEN = 0 loads a new CnV at the end of the running
+// period: the 1000 us pulse starts within 20 ms. If FTM0 is not clocked yet, the ESC pins are not
+// muxed to it either and carry no pulse at all.
+void heli::port::motors_off() {
+  if (!(SIM_SCGC6 & SIM_SCGC6_FTM0)) return;
+  FTM_CnV(FTM0_BASE, kPitchEscChannel) = kMotorsOffCounts;
+  FTM_CnV(FTM0_BASE, kYawEscChannel) = kMotorsOffCounts;
+}
+
+// Lets two period ends pass (the new value loaded, then one whole motors-off pulse sent), bounded
+// in case FTM0 does not run, then resets; the record is reported by the next boot.
+void heli::port::after_fault(const heli::proto::FaultReport&) {
+  if (SIM_SCGC6 & SIM_SCGC6_FTM0) {
+    for (int period = 0; period < 2; ++period) {
+      (void)FTM_SC(FTM0_BASE);
+      FTM_SC(FTM0_BASE) &= ~FTM_SC_TOF;  // read, then write 0: clears the overflow flag
+      for (std::uint32_t n = 0; n < 10'000'000u && !(FTM_SC(FTM0_BASE) & FTM_SC_TOF); ++n) {
+      }
+    }
+  }
+  heli::rt::system_reset();
+}
 
 namespace {
 void rx_push(std::uint8_t byte) {

@@ -11,6 +11,8 @@ namespace heli::k64f {
 
 // MCG FEI -> FBE -> PBE -> PEE: 120 MHz core, 60 MHz bus, 40 MHz FlexBus, 24 MHz flash.
 void clock_init();
+// Starts (or re-times) the watchdog on the LPO; usable before .data/.bss exist (constants only).
+void watchdog_configure(std::uint32_t timeout_ms);
 
 class K64fBoard final : public fw::Board {
  public:

@@ -62,8 +62,9 @@ constexpr int kPitchEncoderSign = +1;
 constexpr int kYawEncoderSign = +1;
 constexpr std::uint32_t kEncoderFilter = 4;  // FTM2 inputs stable for 4 x 4 bus clocks (0.27 us)
 
-// Watchdog: disabled at reset, re-enabled by main() once configured with this timeout on the
-// 1 kHz LPO; Firmware::step() kicks it every control tick.
+// Watchdog on the 1 kHz LPO: started first thing in Reset_Handler with the start-up timeout, set to
+// the flying timeout by main() once configured; Firmware::step() kicks it every control tick.
+constexpr std::uint32_t kWatchdogStartupTimeoutMs = 2000;
 constexpr std::uint32_t kWatchdogMinTimeoutMs = 100;
 constexpr std::uint32_t kWatchdogTicks = 10;  // timeout = max(100 ms, 10 control periods)
 

@@ -138,6 +138,7 @@
 #define FTM_CONF(b) K64_REG32((b) + 0x84)
 #define FTM_SC_CLKS(x) (std::uint32_t(x) << 3)  // 1 = system clock (the bus clock for the FTM)
 #define FTM_SC_PS(x) std::uint32_t(x)           // prescaler 2^PS
+#define FTM_SC_TOF 0x80u                        // timer overflow: the end of a PWM period
 #define FTM_CnSC_MSB 0x20u
 #define FTM_CnSC_ELSB 0x08u
 #define FTM_MODE_WPDIS 0x04u

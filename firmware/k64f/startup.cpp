@@ -1,8 +1,11 @@
 // K64F reset and vector table: initial SP, the 16 Cortex-M4 exceptions and the 86 K64F IRQs
-// (reference manual 3.2.2.3), then the Flash Configuration Field at 0x400 (unsecured).
+// (reference manual 3.2.2.3), then the Flash Configuration Field at 0x400 (unsecured). The table's
+// layout is checked after linking (cmake/check_vectors.cmake).
 #include <cstdint>
 
+#include "../common/fault.hpp"
 #include "../common/runtime.hpp"
+#include "board_k64f.hpp"
 #include "config.hpp"
 #include "mk64f12.hpp"
 
@@ -10,35 +13,44 @@ extern "C" {
 extern std::uint32_t __stack_top[];
 int main();
 void Reset_Handler();
+// Every fault and every unexpected interrupt: motors off, record, reset (common/fault.hpp).
 void Default_Handler();
-void HardFault_Handler() __attribute__((weak, alias("Default_Handler")));
-void NMI_Handler() __attribute__((weak, alias("Default_Handler")));
-void SVC_Handler() __attribute__((weak, alias("Default_Handler")));
-void PendSV_Handler() __attribute__((weak, alias("Default_Handler")));
-void SysTick_Handler() __attribute__((weak, alias("Default_Handler")));
-void UART0_RX_TX_IRQHandler() __attribute__((weak, alias("Default_Handler")));
-void UART0_ERR_IRQHandler() __attribute__((weak, alias("Default_Handler")));
-void PIT0_IRQHandler() __attribute__((weak, alias("Default_Handler")));
-void PORTC_IRQHandler() __attribute__((weak, alias("Default_Handler")));
+void NMI_Handler() noexcept __attribute__((alias("Default_Handler")));
+void HardFault_Handler() noexcept __attribute__((alias("Default_Handler")));
+void MemManage_Handler() noexcept __attribute__((alias("Default_Handler")));
+void BusFault_Handler() noexcept __attribute__((alias("Default_Handler")));
+void UsageFault_Handler() noexcept __attribute__((alias("Default_Handler")));
+void SVC_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void DebugMon_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void PendSV_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void SysTick_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void UART0_RX_TX_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
+void UART0_ERR_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
+void PIT0_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
+void PORTC_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
 }
 
 using Handler = void (*)();
 
 struct VectorTable {
   std::uint32_t* initial_sp;
-  Handler exceptions[15];
+  Handler exceptions[15];  // vector entries 1..15
   Handler irqs[k64::kIrqCount];
 };
 
+// Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
   VectorTable v{__stack_top, {}, {}};
-  v.exceptions[0] = Reset_Handler;
-  v.exceptions[1] = NMI_Handler;
-  for (int i = 2; i <= 5; ++i) v.exceptions[i] = HardFault_Handler;  // HardFault, MemManage, BusFault, UsageFault
-  v.exceptions[10] = SVC_Handler;
-  v.exceptions[11] = Default_Handler;  // DebugMon (vector entry 12)
-  v.exceptions[13] = PendSV_Handler;
-  v.exceptions[14] = SysTick_Handler;
+  v.exceptions[1 - 1] = Reset_Handler;
+  v.exceptions[2 - 1] = NMI_Handler;
+  v.exceptions[3 - 1] = HardFault_Handler;
+  v.exceptions[4 - 1] = MemManage_Handler;
+  v.exceptions[5 - 1] = BusFault_Handler;
+  v.exceptions[6 - 1] = UsageFault_Handler;
+  v.exceptions[11 - 1] = SVC_Handler;
+  v.exceptions[12 - 1] = DebugMon_Handler;
+  v.exceptions[14 - 1] = PendSV_Handler;
+  v.exceptions[15 - 1] = SysTick_Handler;
   for (auto& h : v.irqs) h = Default_Handler;
   v.irqs[k64::kIrqUart0RxTx] = UART0_RX_TX_IRQHandler;
   v.irqs[k64::kIrqUart0Err] = UART0_ERR_IRQHandler;
@@ -57,23 +69,18 @@ __attribute__((section(".flash_config"), used)) const std::uint8_t g_flash_confi
     0xFF, 0xFF, 0xFF, 0xFF,                          // FPROT3..0
     0xFE, 0xFB, 0xFF, 0xFF};                         // FSEC, FOPT, FEPROT, FDPROT
 
+// A branch that leaves LR (EXC_RETURN) and SP as the exception entry set them.
+extern "C" __attribute__((naked)) void Default_Handler() { __asm volatile("b heli_fault_entry"); }
+
 extern "C" void Reset_Handler() {
-  // The watchdog runs from reset (about 1 s timeout on the LPO) and must be unlocked within 20
-  // bus clocks, then written within the 256-clock window: disable it first (main() re-enables it).
-  WDOG_UNLOCK = WDOG_UNLOCK_KEY1;
-  WDOG_UNLOCK = WDOG_UNLOCK_KEY2;
-  __asm volatile("nop\n nop");
-  WDOG_STCTRLH = 0x01D2;  // WDOGEN = 0, ALLOWUPDATE = 1 (so it can be configured later)
+  // Before anything that can fault: the watchdog with a start-up timeout long enough for
+  // clock_init() and Firmware::configure() (main() then sets the flying timeout), SW3 as a GPIO,
+  // and separate MemManage/BusFault/UsageFault handlers.
+  heli::k64f::watchdog_configure(heli::k64f::kWatchdogStartupTimeoutMs);
   SIM_SCGC5 |= SIM_SCGC5_PORTA;
-  PORTA_PCR(heli::k64f::kSw3.pin) = PORT_PCR_MUX(heli::k64f::kSw3.mux) | PORT_PCR_PE | PORT_PCR_PS;  // SW3: GPIO, not NMI
+  PORTA_PCR(heli::k64f::kSw3.pin) = PORT_PCR_MUX(heli::k64f::kSw3.mux) | PORT_PCR_PE | PORT_PCR_PS;
+  heli::rt::enable_fault_handlers();
   heli::rt::init();
   main();
   for (;;) heli::rt::wfi();
-}
-
-extern "C" void Default_Handler() {
-  // An unexpected interrupt or a fault: stop here; the (re-enabled) watchdog resets the board.
-  heli::rt::disable_irq();
-  for (;;) {
-  }
 }

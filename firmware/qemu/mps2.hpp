@@ -22,6 +22,10 @@ inline void pend_irq(int irq) {
   rt::dsb();
   rt::isb();  // taken here, before the next edge is made
 }
+// The ESC outputs' stand-in: the pulse widths (us) the board drives, as the K64F's FTM0 CnV, kept
+// by a reset (.noinit) so that the next boot can tell what the fault handler left on them.
+extern volatile std::uint32_t g_esc_pulse_us[2];
+constexpr std::uint32_t kEscOffUs = 1000;
 constexpr std::uint32_t kCtrlTxEn = 1u << 0, kCtrlRxEn = 1u << 1, kCtrlTxIrq = 1u << 2, kCtrlRxIrq = 1u << 3;
 
 // BAUDDIV first, then enable (writing DATA while TX is disabled latches "TX full" forever).

@@ -47,6 +47,9 @@ SECTIONS
     . = ALIGN(4);
     __bss_end = .;
   } > RAM
+  /* Kept by a reset, not cleared at start-up: the fault record (firmware/common/fault.hpp). */
+  .noinit (NOLOAD) : ALIGN(4) { *(.noinit .noinit.*) } > RAM
+
   /* No heap. `end` exists only so that a stray malloc still links and the image check
      (cmake/check_image.cmake: nm for malloc/free/_sbrk) can name it instead of a link error. */
   PROVIDE(end = __bss_end);

@@ -10,9 +10,12 @@
 //                     -icount shift=0,sleep=off -append selftest
 //                     (Arm in on-board MPC mode, set-point steps, a readable trace; exits 0 if the
 //                     rig reached the set-points, 1 if not)
+//   fault test:       ... -append "fault hardfault" (or "fault nmi"), without -no-reboot: a deliberate
+//                     fault, the reset, and the second boot's checks (fault_test() below)
 #include <cmath>
 #include <cstring>
 
+#include "../common/fault.hpp"
 #include "../common/format.hpp"
 #include "../common/runtime.hpp"
 #include "heli/firmware/firmware.hpp"
@@ -71,6 +74,8 @@ class SimBoard final : public heli::fw::Board {
   // The encoder's count from the rig's angle, and the decoder's: equal unless an edge was lost.
   std::int32_t pitch_true_counts() const { return std::int32_t(std::floor(x_.theta * counts_per_rad_)); }
   const heli::RigState& rig() const { return x_; }
+  const std::uint8_t* sent() const { return sent_; }
+  std::size_t sent_size() const { return sent_size_; }
 
   // Host -> firmware bytes of the scripted host.
   std::size_t inject(const std::uint8_t* data, std::size_t n) {
@@ -86,7 +91,11 @@ class SimBoard final : public heli::fw::Board {
     heli::rt::enable_irq();
     yaw = std::int32_t(std::floor(x_.psi * counts_per_rad_));
   }
-  void set_motors(float pitch, float yaw) override { u_ = {pitch, yaw}; }
+  void set_motors(float pitch, float yaw) override {
+    u_ = {pitch, yaw};
+    heli::mps2::g_esc_pulse_us[0] = std::uint32_t(heli::mps2::kEscOffUs + 10.0f * pitch + 0.5f);  // 1000..2000 us
+    heli::mps2::g_esc_pulse_us[1] = std::uint32_t(heli::mps2::kEscOffUs + 10.0f * yaw + 0.5f);
+  }
   std::size_t uart_read(std::uint8_t* data, std::size_t capacity) override {
     std::size_t n = 0;
     if (uart_) {
@@ -103,7 +112,10 @@ class SimBoard final : public heli::fw::Board {
     return n;
   }
   std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
-    if (!uart_) return length;  // the scripted host reads the firmware's state directly
+    if (!uart_) {  // the scripted host reads what the firmware sent from here
+      for (std::size_t i = 0; i < length && sent_size_ < sizeof sent_; ++i) sent_[sent_size_++] = data[i];
+      return length;
+    }
     std::size_t n = 0;
     while (n < length && std::uint16_t(g_tx.head - g_tx.tail) < sizeof g_tx.data) {
       g_tx.data[g_tx.head % sizeof g_tx.data] = data[n++];
@@ -140,6 +152,8 @@ class SimBoard final : public heli::fw::Board {
   std::uint8_t injected_[256];
   std::size_t injected_size_ = 0;
   std::int32_t edge_count_ = 0;  // the rig starts at theta = 0: count 0, pins 00
+  std::uint8_t sent_[2048];
+  std::size_t sent_size_ = 0;
 };
 
 heli::fw::Firmware g_firmware;
@@ -155,6 +169,67 @@ void send(SimBoard& board, heli::proto::Message m, std::uint16_t& seq) {
   m.seq = seq++;
   std::uint8_t frame[heli::proto::kMaxFrame];
   board.inject(frame, heli::proto::encode_frame(m, frame, sizeof frame));
+}
+
+// The fault test, over two boots. Boot 1 (no fault record): arm, drive the motors at 40 %, then a
+// deliberate HardFault (SVC with interrupts masked cannot be taken: it escalates) or NMI (pended by
+// software). The fault path turns the ESC outputs off, records the fault and resets. Boot 2 (a
+// record): the ESC outputs must still be at the off pulse the handler left, the record must name
+// the deliberate exception, and the firmware must send it as a FaultReport frame after its Status.
+int fault_test(SimBoard& board, bool nmi, bool faulted, const std::uint32_t esc_at_boot[2]) {
+  const std::uint8_t expected = nmi ? 2 : 3;
+  std::uint16_t seq = 0;
+  if (!faulted) {
+    print(nmi ? "fault test, boot 1: motors at 40 %, then an NMI\r\n" : "fault test, boot 1: motors at 40 %, then a HardFault\r\n");
+    heli::proto::Message m{};
+    m.id = heli::proto::MsgId::arm;
+    m.arm.mode = heli::proto::Mode::host_control;
+    send(board, m, seq);
+    for (int k = 0; k < 10; ++k) {
+      m.id = heli::proto::MsgId::motor_command;
+      m.motor_command = {std::uint32_t(k), 40.0f, 40.0f};
+      send(board, m, seq);
+      g_firmware.step(board);
+    }
+    print("ESC outputs before the fault ");
+    print_fixed(heli::mps2::g_esc_pulse_us[0], 0);
+    print(" us / ");
+    print_fixed(heli::mps2::g_esc_pulse_us[1], 0);
+    print(" us\r\n");
+    if (nmi) {
+      heli::rt::reg32(0xE000ED04) = 1u << 31;  // ICSR.NMIPENDSET
+    } else {
+      __asm volatile("cpsid i\n svc 0" ::: "memory");
+    }
+    print("RESULT: FAIL (no fault taken)\r\n");
+    return 1;
+  }
+  print("fault test, boot 2: ESC outputs at boot ");
+  print_fixed(esc_at_boot[0], 0);
+  print(" us / ");
+  print_fixed(esc_at_boot[1], 0);
+  print(" us, fault record: exception ");
+  const heli::proto::FaultReport& record = heli::rt::g_fault_record.report;
+  print_fixed(record.exception, 0);
+  print(", faults ");
+  print_fixed(record.faults, 0);
+  print("\r\n");
+  for (int k = 0; k < 3; ++k) g_firmware.step(board);  // the first step sends a Status (boot)
+  heli::proto::FrameDecoder decoder;
+  heli::proto::Message m{};
+  bool reported = false;
+  for (std::size_t i = 0; i < board.sent_size(); ++i) {
+    if (!decoder.push(board.sent()[i], m) || m.id != heli::proto::MsgId::fault_report) continue;
+    reported = m.fault_report.exception == record.exception && m.fault_report.cfsr == record.cfsr &&
+               m.fault_report.hfsr == record.hfsr && m.fault_report.pc == record.pc && m.fault_report.faults == 1;
+  }
+  print("FaultReport frame on the UART: ");
+  print(reported ? "yes" : "no");
+  print("\r\n");
+  const bool ok = esc_at_boot[0] == heli::mps2::kEscOffUs && esc_at_boot[1] == heli::mps2::kEscOffUs &&
+                  record.exception == expected && record.faults == 1 && reported;
+  print(ok ? "RESULT: PASS\r\n" : "RESULT: FAIL\r\n");
+  return ok ? 0 : 1;
 }
 
 }  // namespace
@@ -180,19 +255,33 @@ extern "C" void UART0_IRQHandler() {
 }
 
 int main() {
+  // What the last fault handler left on the ESC outputs, before anything drives them.
+  const std::uint32_t esc_at_boot[2] = {heli::mps2::g_esc_pulse_us[0], heli::mps2::g_esc_pulse_us[1]};
   char cmdline[128] = {};
-  const bool selftest = heli::mps2::cmdline(cmdline, sizeof cmdline) && std::strstr(cmdline, "selftest");
-  heli::mps2::uart_init(!selftest);
+  const bool have_cmdline = heli::mps2::cmdline(cmdline, sizeof cmdline);
+  const bool selftest = have_cmdline && std::strstr(cmdline, "selftest");
+  const bool fault_hardfault = have_cmdline && std::strstr(cmdline, "fault hardfault");
+  const bool fault_nmi = have_cmdline && std::strstr(cmdline, "fault nmi");
+  const bool scripted = selftest || fault_hardfault || fault_nmi;
+  heli::mps2::uart_init(!scripted);
+  // A fault handler reset the board: report its record with every Status until power-off.
+  const bool faulted = heli::fw::fault_record_valid(heli::rt::g_fault_record);
+  if (faulted) g_firmware.report_fault(heli::rt::g_fault_record.report);
 
   const heli::fw::FirmwareConfig config;
+  heli::mps2::systick_free_running();  // under -icount shift=0: 1 count = 40 instructions
+  const std::uint32_t configure_start = heli::mps2::systick_now();
   if (!g_firmware.configure(config)) {
     print("configure failed\r\n");
     return 2;
   }
-  static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !selftest);
+  // What the K64F's start-up watchdog timeout must cover (with clock_init()): the MPC built in double.
+  const std::uint32_t configure_instructions = 40 * heli::mps2::systick_elapsed(configure_start, heli::mps2::systick_now());
+  static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !scripted);
   g_pitch_decoder.reset(false, false);
   heli::rt::nvic_enable(heli::mps2::kPinEdgeIrq, 0);
-  if (!selftest) {
+  if (fault_hardfault || fault_nmi) return fault_test(board, fault_nmi, faulted, esc_at_boot);
+  if (!scripted) {
     heli::rt::nvic_enable(0, 1);
     heli::rt::nvic_enable(1, 1);
     heli::rt::nvic_enable(12, 1);
@@ -210,7 +299,11 @@ int main() {
   const double duration = script[2].until;
   std::uint16_t seq = 0;
   std::uint32_t k = 0, handled = 0;
-  if (selftest) print("heli_qemu selftest: on-board MPC flying the RK4 rig\r\n   t   theta     psi   state\r\n");
+  if (selftest) {
+    print("heli_qemu selftest: Firmware::configure() took ");
+    print_fixed(configure_instructions, 0);
+    print(" instructions\r\non-board MPC flying the RK4 rig\r\n   t   theta     psi   state\r\n");
+  }
   for (;;) {
     heli::rt::disable_irq();
     while (g_ticks == handled) {

@@ -1,7 +1,11 @@
 // mps2-an386 reset and vector table (16 exceptions + 32 IRQs; UART0 interrupts are IRQ 0/1, the
-// pin-interrupt stand-in of the pitch encoder is IRQ 20).
+// pin-interrupt stand-in of the pitch encoder is IRQ 20), and the port's side of the fault path:
+// the ESC stand-in and a reset that QEMU either performs (then the next boot reports the fault) or,
+// with -no-reboot, turns into its exit.
 #include <cstdint>
 
+#include "../common/fault.hpp"
+#include "../common/format.hpp"
 #include "../common/runtime.hpp"
 #include "mps2.hpp"
 
@@ -9,27 +13,44 @@ extern "C" {
 extern std::uint32_t __stack_top[];
 int main();
 void Reset_Handler();
-void Fault_Handler();
-void Fatal_Fault();
+void HardFault_Handler();
 void Default_Handler();
-void SysTick_Handler() __attribute__((weak, alias("Default_Handler")));
-void UART0_IRQHandler() __attribute__((weak, alias("Default_Handler")));
-void PinEdge_IRQHandler() __attribute__((weak, alias("Default_Handler")));
+void NMI_Handler() noexcept __attribute__((alias("Default_Handler")));
+void MemManage_Handler() noexcept __attribute__((alias("Default_Handler")));
+void BusFault_Handler() noexcept __attribute__((alias("Default_Handler")));
+void UsageFault_Handler() noexcept __attribute__((alias("Default_Handler")));
+void SVC_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void DebugMon_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void PendSV_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void SysTick_Handler() noexcept __attribute__((weak, alias("Default_Handler")));
+void UART0_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
+void PinEdge_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
+}
+
+namespace heli::mps2 {
+__attribute__((section(".noinit"))) volatile std::uint32_t g_esc_pulse_us[2];
 }
 
 using Handler = void (*)();
 struct VectorTable {
   std::uint32_t* initial_sp;
-  Handler exceptions[15];
+  Handler exceptions[15];  // vector entries 1..15
   Handler irqs[32];
 };
 
+// Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
   VectorTable v{__stack_top, {}, {}};
-  for (auto& h : v.exceptions) h = Default_Handler;
-  v.exceptions[0] = Reset_Handler;
-  for (int i = 1; i <= 5; ++i) v.exceptions[i] = Fault_Handler;  // NMI, HardFault, MemManage, BusFault, UsageFault
-  v.exceptions[14] = SysTick_Handler;
+  v.exceptions[1 - 1] = Reset_Handler;
+  v.exceptions[2 - 1] = NMI_Handler;
+  v.exceptions[3 - 1] = HardFault_Handler;
+  v.exceptions[4 - 1] = MemManage_Handler;
+  v.exceptions[5 - 1] = BusFault_Handler;
+  v.exceptions[6 - 1] = UsageFault_Handler;
+  v.exceptions[11 - 1] = SVC_Handler;
+  v.exceptions[12 - 1] = DebugMon_Handler;
+  v.exceptions[14 - 1] = PendSV_Handler;
+  v.exceptions[15 - 1] = SysTick_Handler;
   for (auto& h : v.irqs) h = Default_Handler;
   v.irqs[0] = UART0_IRQHandler;  // UART0 RX and TX (QEMU: TX = 2n, RX = 2n + 1; either way)
   v.irqs[1] = UART0_IRQHandler;
@@ -41,13 +62,18 @@ constexpr VectorTable make_vectors() {
 __attribute__((section(".isr_vector"), used)) const VectorTable g_vectors = make_vectors();
 
 extern "C" void Reset_Handler() {
+  heli::rt::enable_fault_handlers();
   heli::rt::init();
   heli::mps2::exit(main());
 }
 
+// A branch that leaves LR (EXC_RETURN) and SP as the exception entry set them.
+extern "C" __attribute__((naked)) void Default_Handler() { __asm volatile("b heli_fault_entry"); }
+
 // A semihosting call (BKPT 0xAB) without -semihosting-config arrives here as a HardFault: make it
-// return -1 (r0) and continue after the BKPT, so images also run without semihosting.
-extern "C" __attribute__((naked)) void Fault_Handler() {
+// return -1 (r0) and continue after the BKPT, so images also run without semihosting. Any other
+// HardFault takes the fault path.
+extern "C" __attribute__((naked)) void HardFault_Handler() {
   __asm volatile(
       "tst lr, #4\n"
       "ite eq\n"
@@ -57,7 +83,7 @@ extern "C" __attribute__((naked)) void Fault_Handler() {
       "ldrh r2, [r1]\n"
       "movw r3, #0xBEAB\n"    // BKPT 0xAB
       "cmp r2, r3\n"
-      "bne Fatal_Fault\n"
+      "bne heli_fault_entry\n"
       "adds r1, r1, #2\n"
       "str r1, [r0, #24]\n"
       "mov r2, #-1\n"
@@ -68,14 +94,23 @@ extern "C" __attribute__((naked)) void Fault_Handler() {
       "bx lr\n");
 }
 
-extern "C" void Fatal_Fault() {
-  heli::mps2::uart_init(false);
-  heli::mps2::uart_puts("\r\nFAULT\r\n");
-  heli::mps2::exit(3);
+void heli::port::motors_off() {
+  for (auto& pulse : heli::mps2::g_esc_pulse_us) pulse = heli::mps2::kEscOffUs;
 }
 
-extern "C" void Default_Handler() {
+// Says what happened on the console (polled), then resets.
+void heli::port::after_fault(const heli::proto::FaultReport& report) {
+  char number[24];
   heli::mps2::uart_init(false);
-  heli::mps2::uart_puts("\r\nunexpected interrupt\r\n");
-  heli::mps2::exit(4);
+  heli::mps2::uart_puts("\r\nFAULT: exception ");
+  heli::rt::format_int(number, report.exception);
+  heli::mps2::uart_puts(number);
+  heli::mps2::uart_puts(", ESC outputs ");
+  heli::rt::format_int(number, heli::mps2::g_esc_pulse_us[0]);
+  heli::mps2::uart_puts(number);
+  heli::mps2::uart_puts(" us / ");
+  heli::rt::format_int(number, heli::mps2::g_esc_pulse_us[1]);
+  heli::mps2::uart_puts(number);
+  heli::mps2::uart_puts(" us; resetting\r\n");
+  heli::rt::system_reset();
 }

@@ -199,6 +199,11 @@ class Gateway {
         board_frames_bad_ = m.status.frames_bad;
         publish_link_status();
         return;
+      case proto::MsgId::fault_report:  // repeated after every Status: say it once per fault
+        if (m.fault_report.faults != reported_faults_)
+          node_.log->warn("the board was reset by a fault: {}", describe_fault(m.fault_report));
+        reported_faults_ = m.fault_report.faults;
+        return;
       default:
         return;
     }
@@ -279,6 +284,7 @@ class Gateway {
   proto::Mode board_mode_ = proto::Mode::host_control;
   proto::Fault board_fault_ = proto::Fault::none;
   std::uint32_t board_frames_bad_ = 0;
+  std::uint32_t reported_faults_ = 0;
   bool armed_ = false;
   long armed_at_k_ = -1, last_k_ = 0;
   double last_command_wall_ = 0;

@@ -49,6 +49,11 @@ bool same(const Message& a, const Message& b) {
              x.frames_ok == y.frames_ok && x.frames_bad == y.frames_bad &&
              x.sequence_gaps == y.sequence_gaps;
     }
+    case MsgId::fault_report: {
+      const FaultReport &x = a.fault_report, &y = b.fault_report;
+      return x.exception == y.exception && x.cfsr == y.cfsr && x.hfsr == y.hfsr && x.mmfar == y.mmfar &&
+             x.bfar == y.bfar && x.pc == y.pc && x.lr == y.lr && x.xpsr == y.xpsr && x.faults == y.faults;
+    }
   }
   return false;
 }

@@ -4,6 +4,7 @@
 #include "heli/protocol/protocol.hpp"
 
 #include <cstring>
+#include <initializer_list>
 
 namespace heli::proto {
 namespace {
@@ -23,6 +24,7 @@ int payload_length(std::uint8_t id) {
     case MsgId::measurement: return 4 + 4 * 4;
     case MsgId::telemetry: return 4 + 8 * 4 + 1 + 1 + 4;
     case MsgId::status: return 3 + 3 * 4;
+    case MsgId::fault_report: return 1 + 8 * 4;
   }
   return -1;
 }
@@ -137,6 +139,12 @@ bool write_payload(const Message& m, Writer& w) {
       w.u32(s.sequence_gaps);
       return true;
     }
+    case MsgId::fault_report: {
+      const FaultReport& f = m.fault_report;
+      w.u8(f.exception);
+      for (const std::uint32_t v : {f.cfsr, f.hfsr, f.mmfar, f.bfar, f.pc, f.lr, f.xpsr, f.faults}) w.u32(v);
+      return true;
+    }
   }
   return false;
 }
@@ -199,6 +207,12 @@ bool read_payload(MsgId id, const std::uint8_t* p, Message& out) {
       s.frames_ok = r.u32();
       s.frames_bad = r.u32();
       s.sequence_gaps = r.u32();
+      return true;
+    }
+    case MsgId::fault_report: {
+      FaultReport& f = out.fault_report;
+      f.exception = r.u8();
+      for (std::uint32_t* v : {&f.cfsr, &f.hfsr, &f.mmfar, &f.bfar, &f.pc, &f.lr, &f.xpsr, &f.faults}) *v = r.u32();
       return true;
     }
   }

@@ -178,6 +178,12 @@ void Firmware::send_status(Board& board) {
   m.id = proto::MsgId::status;
   m.status = {state_, mode_, fault_, decoder_.counters().frames_ok, decoder_.counters().bad(), sequence_.gaps()};
   send(board, m);
+  if (has_fault_report_) {
+    proto::Message f;
+    f.id = proto::MsgId::fault_report;
+    f.fault_report = fault_report_;
+    send(board, f);
+  }
   state_changed_ = false;
   ticks_since_status_ = 0;
 }

@@ -23,6 +23,9 @@ struct GatewayOptions {
 // Opens `port` raw 8N1 at `baud` (one of proto::kBaudRates); -1 and a reason when it cannot.
 int open_serial(const std::string& port, int baud, std::string& error);
 
+// A board's fault record in words: the exception, where, and the fault status bits by name.
+std::string describe_fault(const proto::FaultReport& report);
+
 // Why a --baud is refused: the rates OpenSDA's USB-serial bridge reproduces, and what else does.
 std::string baud_refusal();
 

@@ -28,6 +28,7 @@ enum class MsgId : std::uint8_t {
   measurement = 0x81,    // Measurement: every sample
   telemetry = 0x82,      // Telemetry: every sample in on-board MPC mode
   status = 0x83,         // Status: on every state change and once a second
+  fault_report = 0x84,   // FaultReport: the fault that last reset the board, after every Status
 };
 
 enum class Mode : std::uint8_t { host_control = 0, onboard_mpc = 1 };
@@ -72,6 +73,16 @@ struct Status {
   std::uint32_t frames_ok, frames_bad, sequence_gaps;  // what the board received
 };
 
+// What a fault handler recorded before it reset the board (Cortex-M exception number and the
+// System Control Block's fault registers, ARMv7-M ARM B3.2): kept in RAM that survives the reset.
+struct FaultReport {
+  std::uint8_t exception;          // 2 NMI, 3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault, 16+n IRQ n
+  std::uint32_t cfsr, hfsr;        // Configurable / HardFault Status Registers
+  std::uint32_t mmfar, bfar;       // MemManage / BusFault Address Registers
+  std::uint32_t pc, lr, xpsr;      // stacked by the exception entry; 0 if the stack was unusable
+  std::uint32_t faults;            // faults since power-on (this one included)
+};
+
 struct Message {
   MsgId id;
   std::uint16_t seq;
@@ -82,6 +93,7 @@ struct Message {
     Measurement measurement;
     Telemetry telemetry;
     Status status;
+    FaultReport fault_report;
   };
 };
 

@@ -40,6 +40,11 @@ class Firmware {
   // disarmed with motors off).
   bool configure(const FirmwareConfig& config);
   void step(Board& board);
+  // The fault that reset the board (the port finds it at boot): sent after every Status from now on.
+  void report_fault(const proto::FaultReport& report) {
+    fault_report_ = report;
+    has_fault_report_ = true;
+  }
 
   proto::BoardState state() const { return state_; }
   proto::Mode mode() const { return mode_; }
@@ -81,6 +86,8 @@ class Firmware {
   Mpc::Input u_min_, u_max_, du_max_;
   Eigen::Matrix<float, kStates, 1> x_prev_ = Eigen::Matrix<float, kStates, 1>::Zero();
   bool estimator_started_ = false;
+  proto::FaultReport fault_report_{};
+  bool has_fault_report_ = false;
 };
 
 }  // namespace heli::fw
