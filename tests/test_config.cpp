@@ -30,8 +30,8 @@ std::string config_error(const std::string& yaml) {
   return error_of([&] { parse_config(yaml, "config.yaml"); });
 }
 
-std::string scenario_error(const std::string& yaml, const SetpointLimits& limits = {}) {
-  return error_of([&] { parse_scenario(yaml, "scenario.yaml", limits); });
+std::string scenario_error(const std::string& yaml, const Config& config = default_config()) {
+  return error_of([&] { parse_scenario(yaml, "scenario.yaml", config); });
 }
 
 // Written out field by field on purpose: it checks that the parameter table covers every field.
@@ -337,7 +337,8 @@ INSTANTIATE_TEST_SUITE_P(
                   "mpc.qp.feasibility_tolerance = 0.01: must be in (0, 0.001]"},
         RangeCase{"mpc: {qp: {feasibility_tolerance: 0}}", "mpc.qp.feasibility_tolerance = 0: must be in (0, 0.001]"},
         RangeCase{"mpc: {qp: {max_iterations: 0}}", "mpc.qp.max_iterations = 0: must be >= 1"},
-        RangeCase{"plant: {physics_step: 0}", "plant.physics_step = 0: must be > 0 s"},
+        RangeCase{"plant: {physics_step: 0}", "plant.physics_step = 0: must be >= 1e-05 s"},
+        RangeCase{"plant: {physics_step: 1e-7}", "plant.physics_step = 1e-07: must be >= 1e-05 s"},
         RangeCase{"plant: {physics_step: 0.1}", "plant.physics_step = 0.1: must be <= mpc.Ts (0.05)"},
         RangeCase{"plant: {physics_step: 0.003}",
                   "mpc.Ts = 0.05: must be an integer multiple of plant.physics_step (0.003)"},
@@ -361,9 +362,13 @@ INSTANTIATE_TEST_SUITE_P(
         RangeCase{"estimator: {kalman: {acceleration_noise: 0}}", "estimator.kalman.acceleration_noise = 0: must be > 0"},
         RangeCase{"estimator: {kalman: {disturbance_noise: -1}}", "estimator.kalman.disturbance_noise = -1: must be > 0"},
         RangeCase{"estimator: {kalman: {measurement_noise: 0}}", "estimator.kalman.measurement_noise = 0: must be > 0"},
-        RangeCase{"timeouts: {command: 0}", "timeouts.command = 0: must be > 0 s"},
+        RangeCase{"timeouts: {command: 0}", "timeouts.command = 0: must be in (0, 5] s"},
+        RangeCase{"timeouts: {command: 1e9}", "timeouts.command = 1000000000: must be in (0, 5] s"},
+        RangeCase{"timeouts: {estimate: 5.5}", "timeouts.estimate = 5.5: must be in (0, 5] s"},
         RangeCase{"timeouts: {estimate: 0.05}", "timeouts.estimate = 0.05: must be > mpc.Ts (0.05)"},
-        RangeCase{"run: {duration: 0}", "run.duration = 0: must be > 0 s"},
+        RangeCase{"run: {duration: 0}", "run.duration = 0: must be in (0, 86400] s"},
+        RangeCase{"run: {duration: 1e5}", "run.duration = 100000: must be in (0, 86400] s"},
+        RangeCase{"run: {duration: 0.2}", "run.duration = 0.2: must be in [0.5, 86400] s (10 samples of mpc.Ts = 0.05 s"},
         RangeCase{"dds: {domain: 233}", "dds.domain = 233: must be in [0, 232]"},
         RangeCase{"dds: {domain: -1}", "dds.domain = -1: must be in [0, 232]"}));
 
@@ -374,6 +379,8 @@ TEST(ConfigErrors, BoundaryValuesAreAccepted) {
   EXPECT_NO_THROW(parse_config("plant: {encoder_counts: 0}", "c.yaml"));
   EXPECT_NO_THROW(parse_config("plant: {encoder_counts: 16}", "c.yaml"));
   EXPECT_NO_THROW(parse_config("dds: {domain: 232}", "c.yaml"));
+  EXPECT_NO_THROW(parse_config("plant: {physics_step: 1e-5}\ntimeouts: {command: 5, estimate: 5}\nrun: {duration: 86400}", "c.yaml"));
+  EXPECT_NO_THROW(parse_config("run: {duration: 0.5}", "c.yaml"));
   EXPECT_NO_THROW(parse_config("mpc: {qp: {feasibility_tolerance: 1e-3}}", "c.yaml"));
   EXPECT_NO_THROW(parse_config("model: {B_p: 0, K_py: 0}", "c.yaml"));
   // (K_yp = 0 would put the yaw trim at 0 %, on u_min: rejected by the trim rule, see Ranges.)
@@ -476,7 +483,7 @@ TEST(Scenario, ParsesTheTwoStepTest) {
       "  - {t: 17, theta: 0, psi: 0}\n"
       "  - {t: 32, theta: 0, psi: 0.3}\n"
       "  - {t: 47, theta: 0, psi: 0}\n",
-      "scenario.yaml", SetpointLimits{});
+      "scenario.yaml", default_config());
   const Scenario d = default_scenario();
   EXPECT_EQ(s.duration, d.duration);
   ASSERT_EQ(s.steps.size(), d.steps.size());
@@ -488,7 +495,7 @@ TEST(Scenario, ParsesTheTwoStepTest) {
   // Equal times are allowed (non-decreasing), and so are the end points 0 and duration.
   EXPECT_NO_THROW(parse_scenario("duration: 5\nsetpoints: [{t: 0, theta: 0, psi: 0}, {t: 5, theta: 0.1, psi: 0},"
                                  " {t: 5, theta: 0, psi: 0}]",
-                                 "s.yaml", SetpointLimits{}));
+                                 "s.yaml", default_config()));
 }
 
 TEST(Scenario, Errors) {
@@ -511,7 +518,10 @@ TEST(Scenario, Errors) {
   EXPECT_CONTAINS(scenario_error(head + "  - {t: 20, theta: 0}\n"), "setpoints[3]: missing key 'psi'");
   EXPECT_CONTAINS(scenario_error(head + "  - 5\n"), "setpoints[3] = 5: must be a map");
   EXPECT_CONTAINS(scenario_error(head + "extra: 1\n"), "scenario.yaml: unknown key 'extra'");
-  EXPECT_CONTAINS(scenario_error("duration: 0\nsetpoints: [{t: 0, theta: 0, psi: 0}]"), "duration = 0: must be > 0");
+  EXPECT_CONTAINS(scenario_error("duration: 0\nsetpoints: [{t: 0, theta: 0, psi: 0}]"),
+                  "duration = 0: must be in [0.5, 86400] s (10 samples of mpc.Ts = 0.05 s to a day)");
+  EXPECT_CONTAINS(scenario_error("duration: 1e-9\nsetpoints: [{t: 0, theta: 0, psi: 0}]"), "duration = 1e-09: must be in [0.5, 86400] s");
+  EXPECT_CONTAINS(scenario_error("duration: 1e5\nsetpoints: [{t: 0, theta: 0, psi: 0}]"), "duration = 100000: must be in [0.5, 86400] s");
   EXPECT_CONTAINS(scenario_error("duration: inf\nsetpoints: [{t: 0, theta: 0, psi: 0}]"),
                   "duration = inf: not a finite number");
   EXPECT_CONTAINS(scenario_error("setpoints: [{t: 0, theta: 0, psi: 0}]"), "missing key 'duration'");
@@ -519,13 +529,35 @@ TEST(Scenario, Errors) {
   EXPECT_CONTAINS(scenario_error("duration: 60\nsetpoints: []\n"), "setpoints = []: must be a non-empty list");
   EXPECT_CONTAINS(scenario_error("duration: 60\nsetpoints: [{t: 0, theta: 0, psi: 0}\n"), "line ");
   // The limits are the caller's: a wider range accepts what the default rejects.
-  SetpointLimits wide;
-  wide.theta_max = 1.0;
+  Config wide = default_config();
+  wide.setpoints.theta_max = 1.0;
   EXPECT_NO_THROW(parse_scenario(head + "  - {t: 20, theta: 0.9, psi: 0}\n", "s.yaml", wide));
 }
 
+TEST(Scenario, DurationBoundsFollowTs) {
+  Config slow = default_config();
+  slow.mpc.Ts = 0.1;
+  slow.plant.rig.physics_step = 0.01;
+  EXPECT_CONTAINS(scenario_error("duration: 0.5\nsetpoints: [{t: 0, theta: 0, psi: 0}]", slow), "must be in [1, 86400] s");
+  EXPECT_NO_THROW(parse_scenario("duration: 0.5\nsetpoints: [{t: 0, theta: 0, psi: 0}]", "s.yaml", default_config()));
+  EXPECT_NO_THROW(parse_scenario("duration: 86400\nsetpoints: [{t: 0, theta: 0, psi: 0}]", "s.yaml", default_config()));
+}
+
+// Every entry of a scenario is pending in the controller's fixed schedule at the start.
+std::string scenario_of(int entries) {
+  std::string yaml = "duration: 100\nsetpoints:\n";
+  for (int i = 0; i < entries; ++i) yaml += "  - {t: " + std::to_string(i) + ", theta: 0, psi: 0}\n";
+  return yaml;
+}
+
+TEST(Scenario, AtMostTheControllersScheduleCapacity) {
+  EXPECT_EQ(parse_scenario(scenario_of(64), "s.yaml", default_config()).steps.size(), 64u);
+  EXPECT_CONTAINS(scenario_error(scenario_of(65)),
+                  "scenario.yaml: setpoints: 65 entries: at most 64 (the controller's set-point schedule holds that many)");
+}
+
 TEST(Scenario, LoadFromFile) {
-  const std::string e = error_of([] { load_scenario("/nonexistent/scenario.yaml", SetpointLimits{}); });
+  const std::string e = error_of([] { load_scenario("/nonexistent/scenario.yaml", default_config()); });
   EXPECT_EQ(e.rfind("/nonexistent/scenario.yaml: ", 0), 0u) << e;
 }
 

@@ -1,6 +1,7 @@
 // heli: one executable, one subcommand per role (each node also runs alone, so the nodes can be
 // spread over hosts).
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <iostream>
 
 #include "heli/config/config.hpp"
@@ -39,7 +40,7 @@ heli::Config load(const CommonOptions& o) {
 }
 
 heli::Scenario scenario_of(const std::string& path, const heli::Config& c) {
-  return path.empty() ? heli::default_scenario() : heli::load_scenario(path, c.setpoints);
+  return path.empty() ? heli::default_scenario() : heli::load_scenario(path, c);
 }
 
 // --baud of sim and gateway: only the rates the board's USB-serial bridge passes.
@@ -171,7 +172,13 @@ int main(int argc, char** argv) {
   auto* config = app.add_subcommand("config", "print the effective configuration with units and ranges");
   add_common(config, common);
 
-  CLI11_PARSE(app, argc, argv);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    // CLI11 prints its message (or the help); its own codes (104-109) would hide that this is
+    // bad input: every command-line error is exit code 2, as for a bad config.
+    return app.exit(e) == 0 ? 0 : 2;
+  }
   try {
     if (*qp) return heli::run_qp_tool(qp_file, qp_out);
     if (*report) return heli::write_report(report_dir);
@@ -189,6 +196,15 @@ int main(int argc, char** argv) {
       if (sim_options.rig == heli::Rig::board && sim_options.port.empty()) {
         std::cerr << "heli: sim --rig board needs --port DEVICE\n";
         return 2;
+      }
+      if (sim_options.rig == heli::Rig::board) {
+        // The rig is to fly now: a device that is not there is a mistake, not one to wait for.
+        const std::string why = std::filesystem::exists(sim_options.port) ? heli::serial_device_problem(sim_options.port)
+                                                                          : "no such device";
+        if (!why.empty()) {
+          std::cerr << "heli: --port " << sim_options.port << ": " << why << "\n";
+          return 2;
+        }
       }
       if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
         std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";

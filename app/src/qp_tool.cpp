@@ -11,10 +11,16 @@
 
 namespace heli {
 
-constexpr int kMaxQpSize = kMaxDecisionVariables;
+constexpr int kMaxQpSize = kMaxDecisionVariables;  // read_qp_file refuses larger QPs
 
 int run_qp_tool(const std::string& path, const std::string& out_path) {
-  const std::vector<QpRecord> qps = read_qp_file(path);
+  std::vector<QpRecord> qps;
+  try {
+    qps = read_qp_file(path);
+  } catch (const QpFileError& e) {
+    std::cerr << "heli: " << e.what() << "\n";
+    return 2;
+  }
   if (qps.empty()) {
     std::cerr << path << ": no QP in the file\n";
     return 2;
@@ -32,11 +38,6 @@ int run_qp_tool(const std::string& path, const std::string& out_path) {
   int not_optimal = 0;
   const QpRecord* configured = nullptr;
   for (const QpRecord& qp : qps) {
-    if (qp.H.rows() > kMaxQpSize || qp.A.rows() > kMaxQpSize) {
-      std::cerr << path << ": qp " << qp.index << " has " << qp.H.rows() << " variables and " << qp.A.rows()
-                << " rows; this solver is built for at most " << kMaxQpSize << "\n";
-      return 2;
-    }
     if (configured == nullptr || qp.H != configured->H || qp.A != configured->A) {  // factor H once
       if (!solver.configure(qp.H, qp.A)) {
         std::cerr << path << ": qp " << qp.index << ": H is not positive definite\n";

@@ -1,7 +1,9 @@
 #include "replay.hpp"
 
 #include <algorithm>
+#include <cerrno>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <map>
@@ -22,9 +24,13 @@ struct Cursor {
   const std::uint8_t* data;
   std::size_t size, at = 0;
   std::size_t base = 0;  // offset of data[0] in the file
+  std::uint8_t op = 0;   // of the record
 
   void need(std::size_t n) const {
-    if (size - at < n) throw std::runtime_error("record field runs past its record");
+    if (size - at < n)
+      throw std::runtime_error("record (opcode " + std::to_string(op) + ") at byte " + std::to_string(base - 9) +
+                               ": a field at byte " + std::to_string(base + at) + " needs " + std::to_string(n) +
+                               " bytes, the record has " + std::to_string(size - at) + " left");
   }
   template <class U>
   U uint() {
@@ -89,7 +95,7 @@ bool for_each_record(const std::uint8_t* data, std::size_t size, std::size_t bas
       why = "a record (opcode " + std::to_string(op) + ") is cut off at byte " + std::to_string(base + at);
       return false;
     }
-    Cursor c{data + at + 9, std::size_t(length), 0, base + at + 9};
+    Cursor c{data + at + 9, std::size_t(length), 0, base + at + 9, op};
     at += 9 + std::size_t(length);
     if (!on_record(op, c)) return true;
   }
@@ -110,19 +116,24 @@ const McapContents::Schema* McapContents::schema(std::uint16_t id) const {
   return nullptr;
 }
 
-McapContents read_mcap(const std::string& path) {
+namespace {
+
+// read_mcap() without the file's name in its messages (read_mcap() puts it in front).
+McapContents read_mcap_unnamed(const std::string& path) {
+  if (std::filesystem::is_directory(path)) throw std::runtime_error("is a directory, not an MCAP file");
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw std::runtime_error("cannot open " + path);
+  if (!in) throw std::runtime_error(std::string("cannot open: ") + std::strerror(errno));
   McapContents out;
   out.bytes.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   const std::vector<std::uint8_t>& b = out.bytes;
-  if (b.size() < 8 || std::memcmp(b.data(), kMagic, 8) != 0) throw std::runtime_error(path + " is not an MCAP file (no MCAP magic)");
+  if (in.bad()) throw std::runtime_error(std::string("cannot read: ") + std::strerror(errno));
+  if (b.size() < 8 || std::memcmp(b.data(), kMagic, 8) != 0) throw std::runtime_error("not an MCAP file (no MCAP magic)");
   std::size_t at = 8;
   bool header = false, data_end = false, footer = false;
   std::string why;
   const bool whole = for_each_record(b.data(), b.size(), 0, at, why, [&](std::uint8_t op, Cursor c) {
     if (!header) {
-      if (op != kHeader) throw std::runtime_error(path + " is not an MCAP file (no header record)");
+      if (op != kHeader) throw std::runtime_error("not an MCAP file (no header record)");
       header = true;
       return true;
     }
@@ -141,28 +152,41 @@ McapContents read_mcap(const std::string& path) {
       const std::string compression = c.str();
       const auto size = c.uint<std::uint64_t>();
       c.need(std::size_t(size));
-      if (!compression.empty()) throw std::runtime_error(path + ": compressed chunks (" + compression + ") are not supported");
-      if (size != uncompressed_size) throw std::runtime_error(path + ": chunk sizes disagree");
+      const std::string chunk = "chunk at byte " + std::to_string(c.base - 9);
+      if (!compression.empty()) throw std::runtime_error(chunk + ": compressed (" + compression + "), which is not supported");
+      if (size != uncompressed_size)
+        throw std::runtime_error(chunk + ": its sizes disagree (" + std::to_string(size) + " stored, " +
+                                 std::to_string(uncompressed_size) + " uncompressed)");
       const std::uint8_t* records = c.data + c.at;
       if (crc != 0 && crc32_update(0, records, std::size_t(size)) != crc)
-        throw std::runtime_error(path + ": chunk at byte " + std::to_string(c.base - 9) + " fails its CRC");
+        throw std::runtime_error(chunk + " fails its CRC");
       std::size_t inner = 0;
       std::string inner_why;
       if (!for_each_record(records, std::size_t(size), c.base + c.at, inner, inner_why, [&](std::uint8_t o, Cursor r) {
             take_record(o, r, out);
             return true;
           }))
-        throw std::runtime_error(path + ": malformed chunk: " + inner_why);
+        throw std::runtime_error(chunk + " is malformed: " + inner_why);
     } else {
       take_record(op, c, out);
     }
     return true;
   });
-  if (!header) throw std::runtime_error(path + " is not an MCAP file (no header record)");
+  if (!header) throw std::runtime_error("not an MCAP file (no header record)");
   out.complete = whole && footer && b.size() - at == 8 && std::memcmp(b.data() + at, kMagic, 8) == 0;
   if (!out.complete)
     out.problem = !why.empty() ? "truncated: " + why : !data_end ? "truncated: no Data End record" : "no footer or closing magic";
   return out;
+}
+
+}  // namespace
+
+McapContents read_mcap(const std::string& path) {
+  try {
+    return read_mcap_unnamed(path);
+  } catch (const std::exception& e) {  // std::bad_alloc included: a file larger than memory
+    throw std::runtime_error(path + ": " + e.what());
+  }
 }
 
 namespace {

@@ -67,7 +67,7 @@ int write_report(const std::string& dir) {
     return 2;
   }
   const Config config = load_config(dir + "/config.yaml");
-  const Scenario scenario = load_scenario(dir + "/scenario.yaml", config.setpoints);
+  const Scenario scenario = load_scenario(dir + "/scenario.yaml", config);
   const bool truth = exists("plant_truth.csv"), host_commands = exists("actuator_command.csv");
   if (!host_commands && !exists("board_telemetry.csv")) {
     std::cerr << "heli report: " << dir << " has no control signals (actuator_command.csv or board_telemetry.csv)\n";

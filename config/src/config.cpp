@@ -4,6 +4,8 @@
 // describe_config() are all driven by those tables: nothing here is written per key.
 #include "heli/config/config.hpp"
 
+#include "heli/controller/setpoint_schedule.hpp"
+
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -27,6 +29,14 @@ namespace {
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr double kHalfPi = 1.57079632679489661923;
 constexpr double kMultipleTolerance = 1e-9;  // relative: Ts = n * physics_step
+// A Bullet step costs about 1.7 us here, so a simulated second at 1e-5 s costs about 0.17 s of
+// CPU; finer steps (1e-7 was accepted once) make a run that never finishes.
+constexpr double kMinPhysicsStep = 1e-5;  // s
+// A failsafe that waits longer than this leaves the rig flying a stale command unattended for
+// longer than any hand-over needs (1e9 s, once accepted, turned the failsafe off).
+constexpr double kMaxTimeout = 5.0;  // s
+constexpr double kMaxDuration = 86400.0;  // s: a day, the longest unattended run we plan for
+constexpr int kMinDurationSamples = 10;   // a shorter run cannot show a step response
 
 // ---------------------------------------------------------------------------------------------
 // Formatting of values: the shortest text that reads back to the same double, so that
@@ -54,6 +64,14 @@ std::string format_short(double x) {
   char buf[40];
   std::snprintf(buf, sizeof buf, "%.4g", x);
   return buf;
+}
+
+// The duration of a run (scenario or run.duration): "" or why not.
+std::string check_duration(double duration, double Ts) {
+  const double shortest = kMinDurationSamples * Ts;
+  if (duration >= shortest && duration <= kMaxDuration) return "";
+  return "must be in [" + format_real(shortest) + ", " + format_real(kMaxDuration) + "] s (" +
+         std::to_string(kMinDurationSamples) + " samples of mpc.Ts = " + format_real(Ts) + " s to a day)";
 }
 
 bool is_yaml_special_number(const std::string& s) {
@@ -263,7 +281,8 @@ std::vector<Param> build_params() {
   const std::vector<std::string> pitch_yaw = {"pitch", "yaw"};
   std::vector<Param> t = model_rows("model", [](Config& c) -> RigParameters& { return c.model; }, false);
   const std::vector<Param> plant = {
-      {"plant.physics_step", "s", positive(), "one Bullet step; <= mpc.Ts and divides it",
+      {"plant.physics_step", "s", at_least(kMinPhysicsStep),
+       "one Bullet step; <= mpc.Ts and divides it (finer than 1e-5 s only costs CPU: ~0.17 s a simulated s)",
        at<&C::plant, &P::rig, &RigOptions::physics_step>},
       {"plant.pitch_stops", "bool", any(), "mechanical stops on the pitch joint",
        at<&C::plant, &P::rig, &RigOptions::pitch_stops>},
@@ -317,10 +336,13 @@ std::vector<Param> build_params() {
       {"setpoints.theta_max", "rad", any(), "highest accepted pitch set-point", at<&C::setpoints, &SetpointLimits::theta_max>},
       {"setpoints.psi_min", "rad", any(), "lowest accepted yaw set-point", at<&C::setpoints, &SetpointLimits::psi_min>},
       {"setpoints.psi_max", "rad", any(), "highest accepted yaw set-point", at<&C::setpoints, &SetpointLimits::psi_max>},
-      {"timeouts.command", "s", positive(), "plant: no command for this long -> motors 0", at<&C::command_timeout>},
-      {"timeouts.estimate", "s", positive(), "controller: no estimate for this long -> stop commanding",
-       at<&C::estimate_timeout>},
-      {"run.duration", "s", positive(), "run length when no scenario says otherwise", at<&C::duration>},
+      {"timeouts.command", "s", open_closed(0, kMaxTimeout),
+       "plant: no command for this long -> motors 0 (<= 5 s: longer leaves the rig on a stale command)",
+       at<&C::command_timeout>},
+      {"timeouts.estimate", "s", open_closed(0, kMaxTimeout),
+       "controller: no estimate for this long -> stop commanding (<= 5 s, as timeouts.command)", at<&C::estimate_timeout>},
+      {"run.duration", "s", open_closed(0, kMaxDuration), "run length when no scenario says otherwise; >= 10 samples",
+       at<&C::duration>},
       {"dds.domain", "-", closed(0, 232), "DDS domain id", at<&C::domain>},
   };
   t.insert(t.end(), rest.begin(), rest.end());
@@ -484,6 +506,11 @@ const std::vector<Rule>& rules() {
          if (c.estimator.derivative_filter.cutoff_hz < nyquist) return "";
          return kv(c, "estimator.derivative_filter.cutoff_hz") + ": must be below the Nyquist frequency 1/(2 mpc.Ts) (" +
                 format_real(nyquist) + " Hz)";
+       }},
+      {"run.duration >= 10 mpc.Ts (a shorter run cannot show a step response)",
+       [](const Config& c) -> std::string {
+         const std::string why = check_duration(c.duration, c.mpc.Ts);
+         return why.empty() ? "" : kv(c, "run.duration") + ": " + why;
        }},
       {"timeouts.command > mpc.Ts and timeouts.estimate > mpc.Ts (one sample must not time out)",
        [](const Config& c) -> std::string {
@@ -718,7 +745,7 @@ double parse_number(const YAML::Node& node, const std::string& key) {
   return x;
 }
 
-Scenario parse_scenario_unprefixed(const std::string& text, const SetpointLimits& limits) {
+Scenario parse_scenario_unprefixed(const std::string& text, const Config& config) {
   const YAML::Node root = load_yaml(text);
   if (!root.IsMap()) fail("the document must be a map {duration: s, setpoints: [{t, theta, psi}, ...]}, not " + shown(root));
   Scenario s;
@@ -729,7 +756,8 @@ Scenario parse_scenario_unprefixed(const std::string& text, const SetpointLimits
     const std::string key = map_key(entry.first, "", seen);
     if (key == "duration") {
       s.duration = parse_number(entry.second, key);
-      if (!(s.duration > 0)) fail("duration = " + format_real(s.duration) + ": must be > 0 s");
+      const std::string why = check_duration(s.duration, config.mpc.Ts);
+      if (!why.empty()) fail("duration = " + format_real(s.duration) + ": " + why);
       has_duration = true;
     } else if (key == "setpoints") {
       list = entry.second;
@@ -742,6 +770,11 @@ Scenario parse_scenario_unprefixed(const std::string& text, const SetpointLimits
   if (!has_setpoints) fail("missing key 'setpoints' (a list of {t, theta, psi})");
   if (!list.IsSequence() || list.size() == 0)
     fail("setpoints = " + shown(list) + ": must be a non-empty list of {t, theta, psi}");
+  // The controller holds every pending set-point in a fixed schedule; a longer list would be
+  // refused, entry by entry, after the nodes have started.
+  if (list.size() > std::size_t(SetpointSchedule::kCapacity))
+    fail("setpoints: " + std::to_string(list.size()) + " entries: at most " +
+         std::to_string(SetpointSchedule::kCapacity) + " (the controller's set-point schedule holds that many)");
   for (std::size_t i = 0; i < list.size(); ++i) {
     const std::string where = "setpoints[" + std::to_string(i) + "]";
     const YAML::Node& e = list[i];
@@ -767,7 +800,7 @@ Scenario parse_scenario_unprefixed(const std::string& text, const SetpointLimits
     if (i > 0 && step.t < s.steps.back().t)
       fail(where + ".t = " + format_real(step.t) + ": must be >= setpoints[" + std::to_string(i - 1) + "].t (" +
            format_real(s.steps.back().t) + "): times must not decrease");
-    const std::string why = check_setpoint(step.theta, step.psi, limits);
+    const std::string why = check_setpoint(step.theta, step.psi, config.setpoints);
     if (!why.empty()) fail(where + "." + why);
     s.steps.push_back(step);
   }
@@ -857,16 +890,16 @@ Scenario default_scenario() {
   return s;
 }
 
-Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const SetpointLimits& limits) {
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const Config& config) {
   try {
-    return parse_scenario_unprefixed(yaml_text, limits);
+    return parse_scenario_unprefixed(yaml_text, config);
   } catch (const ConfigError& e) {
     throw ConfigError(origin + ": " + e.what());
   }
 }
 
-Scenario load_scenario(const std::string& path, const SetpointLimits& limits) {
-  return parse_scenario(read_file(path), path, limits);
+Scenario load_scenario(const std::string& path, const Config& config) {
+  return parse_scenario(read_file(path), path, config);
 }
 
 std::string check_setpoint(double theta, double psi, const SetpointLimits& limits) {

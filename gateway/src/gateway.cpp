@@ -2,6 +2,8 @@
 
 #include <fcntl.h>
 #include <poll.h>
+#include <sys/stat.h>
+#include <sys/sysmacros.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,6 +11,7 @@
 #include <cstdio>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 
 #include "heli/common/node.hpp"
 #include "heli/controller/setpoint_schedule.hpp"
@@ -300,7 +303,35 @@ class Gateway {
   Reader<msg::SetPoint> setpoint_reader_;
 };
 
+// Whether the character device `rdev` belongs to one of the kernel's terminal drivers, as listed
+// in /proc/tty/drivers ("name node major minor-range type"). The device itself is not opened to
+// ask isatty(): closing a pseudo-terminal's last slave descriptor hangs up the link of the
+// virtual board behind it. Unknown (true) when the list cannot be read.
+bool is_terminal_device(dev_t rdev) {
+  std::ifstream drivers("/proc/tty/drivers");
+  if (!drivers) return true;
+  std::string name, node, minors, type;
+  unsigned major = 0;
+  while (drivers >> name >> node >> major >> minors >> type) {
+    unsigned first = 0, last = 0;
+    const int n = std::sscanf(minors.c_str(), "%u-%u", &first, &last);
+    if (n < 1) continue;
+    if (n == 1) last = first;
+    if (major == major(rdev) && minor(rdev) >= first && minor(rdev) <= last) return true;
+  }
+  return false;
+}
+
 }  // namespace
+
+std::string serial_device_problem(const std::string& port) {
+  struct stat info {};
+  if (::stat(port.c_str(), &info) != 0) return errno == ENOENT ? "" : std::strerror(errno);
+  if (S_ISDIR(info.st_mode)) return "is a directory, not a serial device";
+  if (!S_ISCHR(info.st_mode)) return "is not a serial device (not a character device)";
+  if (!is_terminal_device(info.st_rdev)) return "is not a serial device (no terminal driver owns it)";
+  return "";
+}
 
 int run_gateway(const Config& config, const GatewayOptions& options) {
   if (!proto::supported_baud(options.baud)) {
@@ -311,6 +342,10 @@ int run_gateway(const Config& config, const GatewayOptions& options) {
   if (needed == 0 || std::uint32_t(options.baud) < needed)
     node_logger("gateway")->warn("--baud {} is too slow for Ts = {} s in this mode: the board will drop frames (see the "
                                  "rate table in firmware/README.md)", options.baud, config.mpc.Ts);
+  if (const std::string why = serial_device_problem(options.port); !why.empty()) {
+    node_logger("gateway")->error("--port {}: {}", options.port, why);
+    return 2;
+  }
   return Gateway(config, options).run();
 }
 

@@ -81,10 +81,11 @@ struct Scenario {
 
 Scenario default_scenario();
 // YAML: { duration: 60, setpoints: [ {t: 0, theta: 0, psi: 0}, {t: 2, theta: 0.2, psi: 0}, ...] }
-// Throws ConfigError naming the entry for non-finite values, times out of order or outside
-// [0, duration], and set-points outside `limits`.
-Scenario load_scenario(const std::string& path, const SetpointLimits& limits);
-Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const SetpointLimits& limits);
+// Checked against the run's config: throws ConfigError naming the entry for non-finite values,
+// times out of order or outside [0, duration], set-points outside config.setpoints, a duration
+// outside [10 mpc.Ts, 1 day], and more entries than the controller's schedule holds.
+Scenario load_scenario(const std::string& path, const Config& config);
+Scenario parse_scenario(const std::string& yaml_text, const std::string& origin, const Config& config);
 // Empty string when (theta, psi) is an acceptable set-point, else the reason.
 std::string check_setpoint(double theta, double psi, const SetpointLimits& limits);
 

@@ -29,6 +29,12 @@ std::string describe_fault(const proto::FaultReport& report);
 // Why a --baud is refused: the rates OpenSDA's USB-serial bridge reproduces, and what else does.
 std::string baud_refusal();
 
+// Why `port` can never be the board's serial device, or "" if it is one or does not exist yet.
+// A path that exists but is no terminal (a file, a directory, /dev/null) will not become one, so
+// it is refused at once; a missing one may still appear (a USB board plugged in, the virtual
+// board's link), so the gateway waits for it as for a re-plugged device.
+std::string serial_device_problem(const std::string& port);
+
 int run_gateway(const Config& config, const GatewayOptions& options);
 
 }  // namespace heli
