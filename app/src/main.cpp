@@ -172,6 +172,19 @@ int main(int argc, char** argv) {
   auto* config = app.add_subcommand("config", "print the effective configuration with units and ranges");
   add_common(config, common);
 
+  // CLI11 would only say "A subcommand is required" for a mistyped one.
+  if (argc > 1 && argv[1][0] != '-') {
+    std::string known;
+    bool found = false;
+    for (const CLI::App* c : app.get_subcommands({})) {
+      known += (known.empty() ? "" : ", ") + c->get_name();
+      found = found || c->get_name() == argv[1];
+    }
+    if (!found) {
+      std::cerr << "heli: unknown command '" << argv[1] << "' (one of " << known << ")\n";
+      return 2;
+    }
+  }
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

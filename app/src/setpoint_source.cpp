@@ -12,6 +12,9 @@
 namespace heli {
 namespace {
 
+// A controller answers a set-point when it takes it: at its next estimate or within 20 ms.
+constexpr double kAnswerTimeout = 2.0;  // s
+
 msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t index, std::size_t count) {
   msg::SetPoint s;
   s.stamp(stamp);
@@ -74,17 +77,40 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
   }
   ControllerWatch watch;  // declared first: it outlives the participant that calls it
   Participant dds(config.domain, "setpoint", &watch);
+  // The answer is volatile: its reader must be matched before the set-point is written.
+  Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
-  if (!wait_until([&] { return watch.found() && writer.matched() > 0; }, 5.0)) {
+  if (!wait_until([&] { return watch.found() && writer.matched() > 0 && answers.matched() > 0; }, 5.0)) {
     log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
     return 1;
   }
-  writer.write(make_setpoint(at, theta, psi, 0, 1));
-  if (!writer.wait_acknowledged(2.0)) {
-    log->error("the controller did not acknowledge the set-point");
+  const msg::SetPoint sent = make_setpoint(at, theta, psi, 0, 1);
+  const int controllers = answers.matched();  // a hot standby answers too: every one must accept
+  writer.write(sent);
+  int accepted = 0, refused = 0;
+  msg::SetpointAck a;
+  wait_until(
+      [&] {
+        while (answers.take(a)) {
+          if (a.stamp() != sent.stamp() || a.theta() != sent.theta() || a.psi() != sent.psi() || a.count() != 1)
+            continue;  // another sender's set-point
+          if (a.accepted()) {
+            ++accepted;
+            continue;
+          }
+          ++refused;
+          log->error("the controller refused the set-point (theta {}, psi {}, from t = {} s): {}", theta, psi, at,
+                     a.reason().to_string());
+        }
+        return accepted + refused >= controllers;
+      },
+      kAnswerTimeout);
+  if (refused > 0) return 3;
+  if (accepted < controllers) {
+    log->error("{} of {} controllers answered within {} s", accepted, controllers, kAnswerTimeout);
     return 1;
   }
-  log->info("sent theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);
+  log->info("accepted: theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);
   return 0;
 }
 

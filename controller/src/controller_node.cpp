@@ -23,7 +23,8 @@ class ControllerNode {
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
         command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
-        status_writer_(node_.dds.writer<msg::ControllerStatus>()) {
+        status_writer_(node_.dds.writer<msg::ControllerStatus>()),
+        ack_writer_(node_.dds.writer<msg::SetpointAck>()) {
     const IncrementalModel model = incremental_model(zoh_discretize(continuous_model(config.model), config.mpc.Ts));
     if (!mpc_.configure(model, config.mpc))
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
@@ -75,12 +76,30 @@ class ControllerNode {
                                   : "stamp " + std::to_string(s.stamp()) + " is not a finite time >= 0";
       if (!why.empty()) {
         node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
+        acknowledge(s, why);
         continue;
       }
-      if (!schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count()))
-        node_.log->error("rejected set-point at t = {} s: {} set-points pending already", s.stamp(),
-                    SetpointSchedule::kCapacity);
+      if (!schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count())) {
+        const std::string full = "schedule full: " + std::to_string(SetpointSchedule::kCapacity) + " set-points pending";
+        node_.log->error("rejected set-point at t = {} s: {}", s.stamp(), full);
+        acknowledge(s, full);
+        continue;
+      }
+      acknowledge(s, "");
     }
+  }
+
+  // Answers a set-point on heli/setpoint_ack: accepted when `why` is empty.
+  void acknowledge(const msg::SetPoint& s, const std::string& why) {
+    msg::SetpointAck a;
+    a.stamp(s.stamp());
+    a.theta(s.theta());
+    a.psi(s.psi());
+    a.index(s.index());
+    a.count(s.count());
+    a.accepted(why.empty());
+    a.reason(why.substr(0, 128));
+    ack_writer_.write(a);
   }
 
   void handle(const msg::StateEstimate& e) {
@@ -166,6 +185,7 @@ class ControllerNode {
   Reader<msg::SetPoint> setpoint_reader_;
   Writer<msg::ActuatorCommand> command_writer_;
   Writer<msg::ControllerStatus> status_writer_;
+  Writer<msg::SetpointAck> ack_writer_;
   std::mutex mutex_;  // the receive thread answers estimates, the main thread watches for silence
 };
 

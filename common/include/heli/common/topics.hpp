@@ -8,6 +8,7 @@
 // | heli/controller_status | ControllerStatus | controller -> recorder, monitor            |
 // | heli/plant_truth       | PlantTruth       | plant -> recorder, monitor (never the loop)|
 // | heli/setpoint          | SetPoint         | scenario or `heli setpoint` -> controller  |
+// | heli/setpoint_ack      | SetpointAck      | controller -> `heli setpoint`              |
 // | heli/board_telemetry   | BoardTelemetry   | gateway (on-board MPC) -> recorder, monitor|
 // | heli/link_status       | LinkStatus       | gateway -> recorder, monitor               |
 // | heli/node_state        | NodeState        | every node -> every node                   |
@@ -28,8 +29,9 @@
 //   matters, and a controller that joins late still receives all of it.
 // - Node states: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per node (keyed): the latest state of
 //   each node, also for late joiners; it drives the start-up handshake.
-// - Arm requests and replies: RELIABLE, VOLATILE, KEEP_ALL: each one matters, and a plant that
-//   starts later must not act on an old request.
+// - Arm requests and replies, set-point acknowledgements: RELIABLE, VOLATILE, KEEP_ALL: each
+//   one matters, and a plant that starts later must not act on an old request (nor a sender
+//   take an old answer for its own).
 // - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
 //   its peers (and the monitor) within a second instead of never (the DDS default).
 #pragma once
@@ -65,6 +67,7 @@ HELI_TOPIC(LinkStatus, "heli/link_status", loop)
 HELI_TOPIC(NodeState, "heli/node_state", node_state)
 HELI_TOPIC(ArmRequest, "heli/arm_request", request)
 HELI_TOPIC(ArmReply, "heli/arm_reply", request)
+HELI_TOPIC(SetpointAck, "heli/setpoint_ack", request)
 #undef HELI_TOPIC
 
 template <class T>
