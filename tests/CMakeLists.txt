@@ -38,6 +38,8 @@ heli_test(test_quadrature heli_firmware_core heli_model)
 heli_test(test_link_rate heli_firmware_core)
 heli_test(test_board_bringup heli_gateway)
 add_dependencies(test_board_bringup heli)
+heli_test(test_board_check heli_protocol)
+add_dependencies(test_board_check heli)
 
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
 add_test(NAME firmware_cross_build

@@ -3,6 +3,7 @@
 // UART.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <vector>
@@ -119,6 +120,29 @@ TEST_F(FirmwareCore, HostCommandsAreRateLimitedAndClamped) {
   }
   EXPECT_EQ(board.motors[0], 100.0f);
   EXPECT_EQ(board.motors[1], 0.0f);
+}
+
+TEST_F(FirmwareCore, MotorTestStartsAtZeroAndHoldsEachMotorAtItsLimit) {
+  board.arm(proto::Mode::motor_test);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  EXPECT_EQ(firmware.mode(), proto::Mode::motor_test);
+  EXPECT_EQ(board.motors[0], 0.0f);  // not the trim (27 %)
+  EXPECT_EQ(board.motors[1], 0.0f);
+  float highest = 0;
+  for (int i = 0; i < 20; ++i) {
+    const float before = board.motors[0];
+    board.command(90, 0);  // the host asks for far more than a motor test allows
+    firmware.step(board);
+    EXPECT_LE(board.motors[0] - before, 5 + 1e-4);
+    EXPECT_LE(board.motors[0], 15.0f);
+    EXPECT_EQ(board.motors[1], 0.0f);
+    highest = std::max(highest, board.motors[0]);
+  }
+  EXPECT_EQ(highest, 15.0f);
+  for (int tick = 1; tick <= 4; ++tick) firmware.step(board);  // commands stop: the link times out
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(board.motors[0], 0.0f);
 }
 
 TEST_F(FirmwareCore, LinkLossInHostControlEndsInFailsafeAfterExactlyTheTimeout) {

@@ -162,6 +162,9 @@ std::vector<Message> every_message() {
   m = blank(MsgId::arm, 1);
   m.arm.mode = Mode::onboard_mpc;
   v.push_back(m);
+  m = blank(MsgId::arm, 2);
+  m.arm.mode = Mode::motor_test;
+  v.push_back(m);
   v.push_back(blank(MsgId::disarm, 0xFFFF));
   v.push_back(blank(MsgId::heartbeat, 0x8000));
   m = blank(MsgId::motor_command, 7);
@@ -512,10 +515,11 @@ TEST(Protocol, WrongPayloadLengthIsALengthError) {
 TEST(Protocol, OutOfRangeEnumsAreRejected) {
   FrameDecoder d;
   EXPECT_EQ(decode_all(d, raw_frame(kVersion, 0x01, 0, {1})).size(), 1u);      // onboard_mpc
-  EXPECT_TRUE(decode_all(d, raw_frame(kVersion, 0x01, 0, {2})).empty());       // mode 2
+  EXPECT_EQ(decode_all(d, raw_frame(kVersion, 0x01, 0, {2})).size(), 1u);      // motor_test
+  EXPECT_TRUE(decode_all(d, raw_frame(kVersion, 0x01, 0, {3})).empty());       // mode 3
   EXPECT_TRUE(decode_all(d, raw_frame(kVersion, 0x01, 0, {0xFF})).empty());
   Bytes status(15, 0x00);
-  status[0] = 3, status[1] = 1, status[2] = 5;  // failsafe, onboard_mpc, watchdog: the maxima
+  status[0] = 3, status[1] = 2, status[2] = 5;  // failsafe, motor_test, watchdog: the maxima
   EXPECT_EQ(decode_all(d, raw_frame(kVersion, 0x83, 0, status)).size(), 1u);
   for (int field = 0; field < 3; ++field) {
     Bytes bad = status;
@@ -524,12 +528,12 @@ TEST(Protocol, OutOfRangeEnumsAreRejected) {
   }
   EXPECT_EQ(d.counters().length_errors, 5u);
   EXPECT_EQ(d.counters().bad(), 5u);
-  EXPECT_EQ(d.counters().frames_ok, 2u);
+  EXPECT_EQ(d.counters().frames_ok, 3u);
 
   // The encoder refuses to put them on the wire.
   std::uint8_t buf[kMaxFrame];
   Message m = blank(MsgId::arm, 0);
-  m.arm.mode = static_cast<Mode>(2);
+  m.arm.mode = static_cast<Mode>(3);
   EXPECT_EQ(encode_frame(m, buf, sizeof buf), 0u);
   m = blank(MsgId::status, 0);
   m.status.fault = static_cast<Fault>(6);

@@ -14,6 +14,7 @@
 #include "heli/monitor/foxglove_bridge.hpp"
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
+#include "board_check.hpp"
 #include "qp_tool.hpp"
 #include "replay.hpp"
 #include "report.hpp"
@@ -43,7 +44,7 @@ heli::Scenario scenario_of(const std::string& path, const heli::Config& c) {
   return path.empty() ? heli::default_scenario() : heli::load_scenario(path, c);
 }
 
-// --baud of sim and gateway: only the rates the board's USB-serial bridge passes.
+// --baud of sim, gateway and board check: only the rates the board's USB-serial bridge passes.
 bool baud_accepted(int baud) {
   if (heli::proto::supported_baud(baud)) return true;
   std::cerr << "heli: --baud " << baud << ": " << heli::baud_refusal() << "\n";
@@ -147,6 +148,7 @@ int main(int argc, char** argv) {
   board_sim->add_option("--link", board_options.link, "keep a symlink to the pty here (stable when the UART is re-plugged)");
   board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(CLI::Range(0.1, 20.0));
   board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(CLI::Range(0.0, 86400.0));
+  board_sim->add_flag("--hand", board_options.hand, "read hand moves from stdin: 'move pitch|yaw DEGREES [SECONDS]', 'release'");
 
   auto* gateway = app.add_subcommand("gateway", "map the board's serial protocol to the heli topics");
   heli::GatewayOptions gateway_options;
@@ -159,6 +161,17 @@ int main(int argc, char** argv) {
   gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
       ->check(CLI::Range(0.0, 86400.0));
   gateway->add_option("--wait-for", gateway_wait, "comma-separated nodes that must be ready before the board is armed");
+
+  auto* board = app.add_subcommand("board", "tools for a real board");
+  board->require_subcommand(1);
+  auto* board_check = board->add_subcommand("check", "guided bring-up: link, last fault, each encoder by hand, each motor at a low duty");
+  heli::BoardCheckOptions check_options;
+  add_common(board_check, common);
+  board_check->add_option("--port", check_options.port, "serial device of the board, e.g. /dev/ttyACM0")->required();
+  board_check->add_option("--baud", check_options.baud, "baud rate: 115200 (default), 230400, 250000, 500000, 1000000");
+  board_check->add_option("--duty", check_options.duty, "% for each motor in turn (default 10; the board holds motor tests at <= 15)")
+      ->check(CLI::Range(1.0, 15.0));
+  board_check->add_option("--spin", check_options.spin, "s per motor (default 2)")->check(CLI::Range(0.5, 10.0));
 
   auto* qp = app.add_subcommand("qp", "solve every QP of a heli_qp_v1 file and compare with its optima");
   std::string qp_file, qp_out;
@@ -200,7 +213,9 @@ int main(int argc, char** argv) {
       std::cout << heli::describe_config(c);
       return 0;
     }
-    if ((*sim && !baud_accepted(sim_options.baud)) || (*gateway && !baud_accepted(gateway_options.baud))) return 2;
+    if ((*sim && !baud_accepted(sim_options.baud)) || (*gateway && !baud_accepted(gateway_options.baud)) ||
+        (*board_check && !baud_accepted(check_options.baud)))
+      return 2;
     if (*sim) {
       sim_options.config_path = common.config_path;
       sim_options.lockstep = !*realtime;
@@ -238,6 +253,7 @@ int main(int argc, char** argv) {
     if (*scenario) return heli::run_scenario_source(c, scenario_of(scenario_path, c));
     if (*replay) return heli::run_replay(c, replay_options);
     if (*board_sim) return heli::run_board_sim(c, board_options);
+    if (*board_check) return heli::run_board_check(c, check_options);
     if (*bridge) return heli::run_foxglove_bridge(c, bridge_options);
     if (*gateway) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;

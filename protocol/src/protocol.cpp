@@ -29,7 +29,7 @@ int payload_length(std::uint8_t id) {
   return -1;
 }
 
-bool valid(Mode m) { return static_cast<std::uint8_t>(m) <= static_cast<std::uint8_t>(Mode::onboard_mpc); }
+bool valid(Mode m) { return static_cast<std::uint8_t>(m) <= static_cast<std::uint8_t>(Mode::motor_test); }
 bool valid(BoardState s) {
   return static_cast<std::uint8_t>(s) <= static_cast<std::uint8_t>(BoardState::failsafe);
 }

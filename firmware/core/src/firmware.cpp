@@ -74,8 +74,10 @@ void Firmware::handle(const proto::Message& m) {
     case proto::MsgId::arm:
       if (state_ != proto::BoardState::disarmed || !configured_) return;  // failsafe: disarm first
       mode_ = m.arm.mode;
-      u_ = trim_;  // the operating point the MPC and the host controller start from
-      host_command_ = trim_;
+      // The operating point the MPC and the host controller start from; a motor test starts at 0.
+      if (mode_ == proto::Mode::motor_test) u_.setZero();
+      else u_ = trim_;
+      host_command_ = u_;
       estimator_started_ = false;
       held_in_a_row_ = 0;
       ticks_since_link_ = 0;
@@ -90,7 +92,7 @@ void Firmware::handle(const proto::Message& m) {
         return;
       }
       host_command_ << m.motor_command.vm_pitch, m.motor_command.vm_yaw;
-      if (mode_ == proto::Mode::host_control) ticks_since_link_ = 0;
+      if (mode_ != proto::Mode::onboard_mpc) ticks_since_link_ = 0;
       return;
     case proto::MsgId::setpoint:
       if (finite(m.setpoint.theta) && finite(m.setpoint.psi) && std::fabs(m.setpoint.theta) <= config_.theta_limit &&
@@ -150,6 +152,7 @@ void Firmware::control(Board& board, float theta, float psi) {
                    std::uint8_t(s.iterations > 255 ? 255 : s.iterations), cycles};
     send(board, t);
   }
+  if (mode_ == proto::Mode::motor_test) wanted = wanted.cwiseMin(float(config_.motor_test_max));
   x_prev_ = x;
   u_ = safe(wanted);
   board.set_motors(u_(0), u_(1));

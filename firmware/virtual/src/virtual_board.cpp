@@ -10,7 +10,11 @@
 #include <csignal>
 #include <cstdio>
 #include <filesystem>
+#include <iostream>
+#include <mutex>
+#include <sstream>
 #include <thread>
+#include <vector>
 
 #include "heli/common/node.hpp"
 #include "heli/plant/rig_io.hpp"
@@ -20,6 +24,36 @@ namespace {
 
 std::atomic<bool> g_unplug{false};
 void on_usr1(int) { g_unplug = true; }
+
+// A hand on one axis: moves it from where it was by `by` rad over `duration` s, then holds it.
+struct Hand {
+  bool holding = false;
+  double from = 0, by = 0, t0 = 0, duration = 1;
+};
+
+// Lines from stdin, read by a thread so that the board's loop never blocks on them.
+class HandInput {
+ public:
+  void start() {
+    std::thread([this] {
+      std::string line;
+      while (std::getline(std::cin, line)) {
+        std::lock_guard<std::mutex> lock(mutex_);
+        lines_.push_back(line);
+      }
+    }).detach();
+  }
+  std::vector<std::string> take() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    std::vector<std::string> out;
+    out.swap(lines_);
+    return out;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::vector<std::string> lines_;
+};
 
 // The master side of a pseudo-terminal, in raw mode, non-blocking.
 class Pty {
@@ -61,12 +95,34 @@ class VirtualBoard : public fw::Board {
         motors_(config.plant.motor_lag, {0, 0}),
         x_(config.plant.initial) {}
 
-  // The rig over one sample with the motors as the firmware left them (1 ms RK4 steps).
+  // `move pitch|yaw DEGREES [SECONDS]` or `release`; false for anything else.
+  bool hand_command(const std::string& line) {
+    std::istringstream in(line);
+    std::string verb, axis;
+    double degrees = 0, seconds = 1;
+    in >> verb;
+    if (verb == "release") {
+      pitch_hand_.holding = yaw_hand_.holding = false;
+      return true;
+    }
+    if (verb != "move" || !(in >> axis >> degrees) || (axis != "pitch" && axis != "yaw")) return false;
+    if (!(in >> seconds)) seconds = 1;
+    if (!(seconds > 0) || !std::isfinite(degrees)) return false;
+    Hand& h = axis == "pitch" ? pitch_hand_ : yaw_hand_;
+    h = {true, axis == "pitch" ? x_.theta : x_.psi, degrees * M_PI / 180, t_, seconds};
+    return true;
+  }
+
+  // The rig over one sample with the motors as the firmware left them (1 ms RK4 steps); an axis
+  // in a hand follows the hand.
   void advance(double Ts) {
     const int steps = int(std::lround(Ts / 1e-3));
     for (int i = 0; i < steps; ++i) {
       const MotorSignals& u = motors_.advance(command_, Ts / steps);
       x_ = rk4_step(config_.plant.params, x_, u, Ts / steps);
+      t_ += Ts / steps;
+      hold(pitch_hand_, x_.theta, x_.theta_dot);
+      hold(yaw_hand_, x_.psi, x_.psi_dot);
       if (config_.plant.rig.pitch_stops) {  // a stop absorbs the motion into it
         const double stop = config_.plant.rig.pitch_stop;
         if (std::abs(x_.theta) > stop) {
@@ -101,6 +157,13 @@ class VirtualBoard : public fw::Board {
   void kick_watchdog() override {}
 
  private:
+  void hold(const Hand& h, double& angle, double& rate) const {
+    if (!h.holding) return;
+    const double f = std::min(1.0, (t_ - h.t0) / h.duration);
+    angle = h.from + f * h.by;
+    rate = f < 1.0 ? h.by / h.duration : 0.0;
+  }
+
   const Config& config_;
   Pty& pty_;
   Encoders encoders_;  // quantization happens in read_encoders (counts are integers)
@@ -108,6 +171,8 @@ class VirtualBoard : public fw::Board {
   MotorSignals command_{0, 0};
   RigState x_;
   std::uint32_t cycles_ = 0;
+  double t_ = 0;
+  Hand pitch_hand_, yaw_hand_;
 };
 
 }  // namespace
@@ -144,6 +209,8 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
   std::signal(SIGUSR1, on_usr1);
 
   VirtualBoard board(config, pty);
+  HandInput hand;
+  if (options.hand) hand.start();
   const double Ts = config.mpc.Ts, tick = Ts / options.speed;
   auto next = std::chrono::steady_clock::now();
   double replug_at = -1, t = 0;
@@ -159,6 +226,8 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
       replug_at = -1;
       if (pty.open_new(options.link)) log->info("UART back on {}", pty.path());
     }
+    for (const std::string& line : hand.take())
+      if (!board.hand_command(line)) log->warn("hand: cannot do '{}' (move pitch|yaw DEGREES [SECONDS], release)", line);
     firmware.step(board);
     if (firmware.state() != last_state || firmware.fault() != last_fault)
       log->info("board state {} (fault {}) at t = {:.2f} s", int(firmware.state()), int(firmware.fault()), t);

@@ -31,7 +31,9 @@ enum class MsgId : std::uint8_t {
   fault_report = 0x84,   // FaultReport: the fault that last reset the board, after every Status
 };
 
-enum class Mode : std::uint8_t { host_control = 0, onboard_mpc = 1 };
+// motor_test: the bring-up of heli board check. Host commands as in host_control, but the motors
+// start from 0 % (not the trim) and the board holds each one at or below its motor-test limit.
+enum class Mode : std::uint8_t { host_control = 0, onboard_mpc = 1, motor_test = 2 };
 enum class BoardState : std::uint8_t { disarmed = 0, armed = 1, running = 2, failsafe = 3 };
 enum class Fault : std::uint8_t {
   none = 0,

@@ -7,8 +7,8 @@
 //      ^                                              |
 //      +------ Disarm -------- failsafe <-------------+  link lost, non-finite state, solver fault
 //
-// Motors are at 0 in disarmed and failsafe. In host-control mode the link times out when no
-// motor command arrives for `link_timeout` seconds; in on-board MPC mode when no frame at all
+// Motors are at 0 in disarmed and failsafe. In host-control (and motor-test) mode the link times
+// out when no motor command arrives for `link_timeout` seconds; in on-board MPC mode when no frame at all
 // (set-point or heartbeat) arrives for that long. Failsafe is left only by Disarm then Arm.
 // Single precision, fixed sizes, no heap, no exceptions.
 #pragma once
@@ -32,6 +32,7 @@ struct FirmwareConfig {
   int max_held_samples = 10;       // non-optimal solves in a row before the solver fault
   double theta_limit = 0.6;        // rad, |set-point| accepted on board
   double psi_limit = 3.14159;      // rad
+  double motor_test_max = 15.0;    // %, each motor's limit in motor-test mode (heli board check)
 };
 
 class Firmware {
