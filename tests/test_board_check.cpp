@@ -209,6 +209,28 @@ TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
   EXPECT_GT(disarmed, running) << log;
 }
 
+TEST(BoardCheck, CtrlCDuringASpinStopsTheMotorAndExits130) {
+  Rig rig("check-ctrl-c");
+  start(rig);
+  Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
+  ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  rig.board.hand("move pitch 20 0.2");
+  ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
+  check.type("\r");
+  ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder)")) << check.screen();
+  rig.board.hand("move yaw 30 0.2");
+  ASSERT_TRUE(check.expect(R"(yaw +\+34[012] counts)")) << check.screen();
+  check.type("\r");
+  ASSERT_TRUE(check.expect(R"(\[5/6\] motors)")) << check.screen();
+  check.type("y");
+  ASSERT_TRUE(check.expect(R"(pitch motor at 10 %)")) << check.screen();
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  check.type("\x03");  // the terminal turns it into SIGINT
+  ASSERT_TRUE(check.expect(R"(stopped: board disarmed, motors at 0\.0 % / 0\.0 %)")) << check.screen();
+  EXPECT_EQ(check.exit_code(), 130) << check.screen();
+  EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(interrupted)"))) << check.screen();
+}
+
 TEST(BoardCheck, ReversedAndMissingCountsFailWithWhatToCheck) {
   Rig rig("check-wiring");
   start(rig);
@@ -265,6 +287,18 @@ TEST(BoardCheck, TheBoardsFaultRecordIsShownInWords) {
   EXPECT_EQ(check.exit_code(), 3) << check.screen();
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(fault record +WARN)"))) << check.screen();
   close(board);
+}
+
+TEST(BoardCheck, RunsAtAFastBaudRateAndAKeyAtAPromptAborts) {
+  Rig rig("check-fast");
+  start(rig);
+  Terminal check({"board", "check", "--port", rig.board.link(), "--baud", "500000"});
+  ASSERT_TRUE(check.expect(R"(on .*board\.pty at 500000 baud)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(PASS: protocol version 1)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  check.type("q");
+  EXPECT_EQ(check.exit_code(), 3) << check.screen();
+  EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(pitch encoder +-)"))) << check.screen();
 }
 
 TEST(BoardCheck, BadInputIsRefusedWithExitCode2) {

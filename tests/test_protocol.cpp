@@ -263,6 +263,16 @@ TEST(Protocol, PayloadIsLittleEndianInDeclarationOrder) {
   for (int i = 0; i < 42; ++i) EXPECT_EQ(frame[5 + i], 0x01 + i) << "payload byte " << i;
 }
 
+TEST(Protocol, FaultReportFollowsItsTableOfProtocolMd) {
+  Message m = blank(MsgId::fault_report, 0x0301);
+  m.fault_report = {0x01,        0x05040302u, 0x09080706u, 0x0D0C0B0Au, 0x11100F0Eu,
+                    0x15141312u, 0x19181716u, 0x1D1C1B1Au, 0x21201F1Eu};
+  const Bytes frame = encode(m);
+  ASSERT_EQ(frame.size(), 4u + 33 + 2 + 2);
+  EXPECT_EQ(frame[2], 0x84);
+  for (int i = 0; i < 33; ++i) EXPECT_EQ(frame[5 + i], 0x01 + i) << "payload byte " << i;  // exception at 0, faults at 29
+}
+
 // The example frame of protocol/PROTOCOL.md ("Example frame"): keep both in sync.
 TEST(Protocol, ExampleFrameOfProtocolMd) {
   const Bytes doc = {0x04, 0x01, 0x03, 0x07, 0x02, 0x2A, 0x01, 0x01, 0x01, 0x01,
