@@ -15,6 +15,7 @@
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
 #include "board_check.hpp"
+#include "check.hpp"
 #include "qp_tool.hpp"
 #include "replay.hpp"
 #include "report.hpp"
@@ -182,6 +183,13 @@ int main(int argc, char** argv) {
   std::string report_dir;
   report->add_option("RUN", report_dir, "run folder written by heli sim or heli monitor --record")->required()->check(CLI::ExistingDirectory);
 
+  auto* check = app.add_subcommand("check", "re-check every recorded decision of a run: rebuild its QP, verify KKT to 1e-9");
+  std::string check_dir, check_config;
+  check->add_option("RUN", check_dir, "run folder written by heli sim (actuator_command.csv, config.yaml)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  check->add_option("--config", check_config, "the run's configuration (default RUN/config.yaml)")->check(CLI::ExistingFile);
+
   auto* config = app.add_subcommand("config", "print the effective configuration with units and ranges");
   add_common(config, common);
 
@@ -208,6 +216,7 @@ int main(int argc, char** argv) {
   try {
     if (*qp) return heli::run_qp_tool(qp_file, qp_out);
     if (*report) return heli::write_report(report_dir);
+    if (*check) return heli::run_check(check_dir, check_config);
     const heli::Config c = load(common);
     if (*config) {
       std::cout << heli::describe_config(c);

@@ -883,6 +883,10 @@ std::string describe_config(const Config& config) {
   return out.str();
 }
 
+IncrementalModel controller_model(const Config& config) {
+  return incremental_model(zoh_discretize(continuous_model(config.model), config.mpc.Ts));
+}
+
 Scenario default_scenario() {
   Scenario s;
   s.duration = 60.0;

@@ -25,8 +25,7 @@ class ControllerNode {
         command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
         status_writer_(node_.dds.writer<msg::ControllerStatus>()),
         ack_writer_(node_.dds.writer<msg::SetpointAck>()) {
-    const IncrementalModel model = incremental_model(zoh_discretize(continuous_model(config.model), config.mpc.Ts));
-    if (!mpc_.configure(model, config.mpc))
+    if (!mpc_.configure(controller_model(config), config.mpc))
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
     const MotorSignals trim = trim_inputs(config.model);
     u_prev_ << trim.pitch, trim.yaw;

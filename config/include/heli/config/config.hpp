@@ -68,6 +68,11 @@ void validate(const Config& config);
 // Every key with its value, unit, range and description, as YAML comments: `heli config`.
 std::string describe_config(const Config& config);
 
+// The incremental model the controller predicts with: the linearization (7) of model.* at the
+// trim, ZOH-discretized at mpc.Ts, made incremental (section 3.1). The controller and `heli
+// check` build their MPC from it, so a recorded decision is re-checked on the same model.
+IncrementalModel controller_model(const Config& config);
+
 // Set-point schedule of a run (the scenario), MODEL.md §7's two-step test by default.
 struct ScenarioStep {
   double t;      // s
