@@ -38,6 +38,18 @@ inline void expect_commands_within_limits(const CsvTable& commands) {
     for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-4);
 }
 
+// `heli check RUN`: every decision recorded in RUN/actuator_command.csv re-solved from the
+// recording and certified against the KKT conditions of its QP (1e-9), the command exactly within
+// its bounds. `config`: the run's config when RUN has none (nodes started one by one).
+inline void expect_decisions_certified(const std::string& run_dir, const std::string& config = "") {
+  std::vector<std::string> args = {"check", run_dir};
+  if (!config.empty()) args.insert(args.end(), {"--config", config});
+  Process check(args, std::filesystem::path(run_dir).parent_path().string(), "check");
+  ASSERT_TRUE(check.wait(60));
+  EXPECT_EQ(check.exit_code(), 0) << check.err();
+  EXPECT_NE(check.out().find(" decisions checked ("), std::string::npos) << check.out() << check.err();
+}
+
 // The child of `parent` whose first argument is `role` (one of the launcher's nodes), or -1.
 inline pid_t child_with_role(pid_t parent, const std::string& role) {
   for (const auto& entry : std::filesystem::directory_iterator("/proc")) {

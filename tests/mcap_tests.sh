@@ -43,6 +43,7 @@ case $mode in
       exit 1
     }
     check "$work/run/run.mcap" "$work/run"
+    "$heli" check "$work/run" || exit 1
     # Cut in the middle of a record, as a killed writer might leave it: the stream reader still
     # reads every complete chunk, and what it reads matches the CSVs.
     size=$(stat -c %s "$work/run/run.mcap")

@@ -17,6 +17,7 @@ using test::at;
 using test::child_with_role;
 using test::domain_config;
 using test::expect_commands_within_limits;
+using test::expect_decisions_certified;
 
 void expect_two_step_tracked(const CsvTable& measured) {
   EXPECT_LT(std::abs(at(measured, "theta", 16.95) - 0.2), 0.005);
@@ -38,6 +39,7 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
   expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+  expect_decisions_certified(dir + "/run");
   EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
 }
 
@@ -82,6 +84,7 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   EXPECT_TRUE(down && up_again);
   EXPECT_EQ(link.column("board_state").back(), 3.0);  // failsafe is left only by disarm + arm
   EXPECT_NE(log.find("serial link up on"), std::string::npos);
+  expect_decisions_certified(dir + "/run");
 }
 
 TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
@@ -114,6 +117,7 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   EXPECT_LE(off_at - last_command, 0.2 + 2 * 0.05 + 1e-6) << board.err();
   for (std::size_t i = 0; i < stamp.size(); ++i)
     if (stamp[i] >= off_at) EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
+  expect_decisions_certified(dir + "/run", config);
 }
 
 }  // namespace

@@ -17,6 +17,7 @@ using test::at;
 using test::child_with_role;
 using test::domain_config;
 using test::expect_commands_within_limits;
+using test::expect_decisions_certified;
 
 TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   const std::string dir = test::make_test_dir("sim");
@@ -39,6 +40,7 @@ TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   EXPECT_NE(sim.out().find("recorded in " + dir + "/run"), std::string::npos);
   // The run's report: Figure 2 as PNG and SVG, and the very step table the launcher printed.
   EXPECT_GT(std::filesystem::file_size(dir + "/run/report.png"), 10000u);
+  expect_decisions_certified(dir + "/run");
   EXPECT_NE(Process::slurp(dir + "/run/report.svg").find("<svg"), std::string::npos);
   const std::string table = Process::slurp(dir + "/run/report.txt");
   ASSERT_FALSE(table.empty());
@@ -65,6 +67,7 @@ TEST(EndToEnd, KalmanFilterFliesARealisticRigWithNoiseLagAndMismatch) {
   EXPECT_LT(std::abs(at(truth, "theta", 16.95) - 0.2), 0.005);
   EXPECT_LT(std::abs(at(truth, "psi", 46.95) - 0.3), 0.005);
   expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+  expect_decisions_certified(dir + "/run");
 }
 
 TEST(EndToEnd, ABadConfigExitsNonZeroNamingTheKeyBeforeAnyNodeStarts) {
@@ -106,6 +109,7 @@ TEST(EndToEnd, ASetpointSentByHandIsTrackedAndABadOneRejected) {
   const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
   EXPECT_LT(std::abs(at(truth, "theta", 9.0) - 0.1), 0.01);  // 6 s after a 0.1 rad step
   EXPECT_LT(std::abs(at(truth, "psi", 9.0) + 0.1), 0.01);
+  expect_decisions_certified(dir + "/run");
 }
 
 // The plant's watchdog alone: nodes started one by one (as on separate hosts), real time.
@@ -147,6 +151,7 @@ TEST(EndToEnd, AKilledControllerBringsTheMotorsToZeroWithin200ms) {
   EXPECT_GT(last_command, 2.0);
   EXPECT_LE(off_at - last_command, 0.2 + 1e-9);
   EXPECT_GT(at(truth, "vm_pitch", last_command), 10.0);  // it was flying until then
+  expect_decisions_certified(dir + "/run", config);
   std::system("fastdds shm clean > /dev/null 2>&1");
 }
 
@@ -165,6 +170,7 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
             std::string::npos)
       << sim.err();
   EXPECT_EQ(child_with_role(sim.pid(), "plant"), -1);
+  expect_decisions_certified(dir + "/run");  // every decision up to the kill
   std::system("fastdds shm clean > /dev/null 2>&1");
 }
 
@@ -181,6 +187,7 @@ TEST(EndToEnd, CtrlCStopsEveryNode) {
   ASSERT_TRUE(sim.wait(15));
   EXPECT_EQ(sim.exit_code(), 130) << sim.err();
   for (pid_t p : nodes) EXPECT_NE(kill(p, 0), 0) << "node " << p << " still running";
+  expect_decisions_certified(dir + "/run");
 }
 
 TEST(EndToEnd, TheQpToolSolvesTheSharedFileAndWritesOneLinePerQp) {
