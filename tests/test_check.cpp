@@ -131,6 +131,20 @@ TEST(Check, AnotherConfigGivesOtherOptima) {
   EXPECT_NE(c.err.find("k="), std::string::npos) << c.err;
 }
 
+TEST(Check, AGarbledRowIsBadInputNamingItsFileRowAndColumn) {
+  const std::string dir = test::make_test_dir("check-garbled");
+  std::ofstream(dir + "/config.yaml") << describe_config(default_config());
+  std::ofstream csv(dir + "/actuator_command.csv");
+  write_csv_header(csv, msg::ActuatorCommand{});
+  write_csv_row(csv, honest_commands()[0]);
+  csv << "1,0,0.05,2x7.1,3.5,0,0,0,0,0,0,0,0,27,3.5,0,0,0,0\n";
+  csv.close();
+  Process p({"check", dir}, dir, "check");
+  ASSERT_TRUE(p.wait(30));
+  EXPECT_EQ(p.exit_code(), 2);
+  EXPECT_NE(p.err().find(dir + "/actuator_command.csv:3: column 4 is '2x7.1', not a number"), std::string::npos) << p.err();
+}
+
 TEST(Check, AFolderThatIsNoRunIsBadInput) {
   const std::string dir = test::make_test_dir("check-empty");
   Process none({"check", dir}, dir, "none");

@@ -1,10 +1,25 @@
 #include "heli/monitor/csv_table.hpp"
 
+#include <cstdlib>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
 
 namespace heli {
+
+namespace {
+
+// One cell as a number; a cut or garbled one (a writer killed mid-row) names the file, row and column.
+double number(const std::string& cell, const std::string& path, std::size_t row, std::size_t column) {
+  char* end = nullptr;
+  const double x = std::strtod(cell.c_str(), &end);
+  if (cell.empty() || *end != '\0')
+    throw std::runtime_error(path + ":" + std::to_string(row) + ": column " + std::to_string(column) + " is '" + cell +
+                             "', not a number");
+  return x;
+}
+
+}  // namespace
 
 CsvTable CsvTable::read(const std::string& path) {
   std::ifstream in(path);
@@ -19,7 +34,7 @@ CsvTable CsvTable::read(const std::string& path) {
   for (std::size_t row = 2; std::getline(in, line); ++row) {
     std::istringstream cells(line);
     std::size_t i = 0;
-    for (; i < order.size() && std::getline(cells, cell, ','); ++i) order[i]->push_back(std::stod(cell));
+    for (; i < order.size() && std::getline(cells, cell, ','); ++i) order[i]->push_back(number(cell, path, row, i + 1));
     if (i != order.size()) throw std::runtime_error(path + ":" + std::to_string(row) + ": too few columns");
     ++t.rows_;
   }
