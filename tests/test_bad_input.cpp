@@ -296,7 +296,8 @@ TEST(BadInput, EveryCaseExitsWithItsCodeAndNamesTheCulpritBeforeAnyNodeStarts) {
 }
 
 // The watcher's own check: it does see a node that joins the domain (here `heli setpoint`,
-// which finds no controller and gives up after 5 s with exit 1), and a valid QP file passes.
+// which finds no controller and gives up after 5 s with exit 1); a valid QP file passes, and
+// --help is no error.
 TEST(BadInput, TheWatcherSeesANodeThatStartsAndValidInputPasses) {
   const std::string dir = test::make_test_dir("bad-input-control");
   for (const auto& [name, text] : files()) test::write_file(dir + "/" + name, text);
@@ -305,6 +306,12 @@ TEST(BadInput, TheWatcherSeesANodeThatStartsAndValidInputPasses) {
   Process qp({"qp", dir + "/good.qp"}, dir, "qp");
   ASSERT_TRUE(qp.wait(10));
   EXPECT_EQ(qp.exit_code(), 0) << qp.err();
+  for (const std::vector<std::string>& help : {std::vector<std::string>{"--help"}, {"sim", "--help"}, {"check", "--help"}}) {
+    Process p(help, dir, "help");
+    ASSERT_TRUE(p.wait(10));
+    EXPECT_EQ(p.exit_code(), 0) << help[0];
+    EXPECT_NE(p.out().find("Usage:"), std::string::npos) << p.out();
+  }
   Process lonely({"setpoint", "--theta", "0", "--psi", "0", "--domain", std::to_string(kControlDomain)}, dir, "lonely");
   ASSERT_TRUE(lonely.wait(15));
   EXPECT_EQ(lonely.exit_code(), 1);

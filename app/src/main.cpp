@@ -155,7 +155,9 @@ int main(int argc, char** argv) {
   heli::GatewayOptions gateway_options;
   std::string gateway_mode = "host", gateway_wait = "estimator,controller";
   add_common(gateway, common);
-  gateway->add_option("--port", gateway_options.port, "serial device, e.g. /dev/ttyACM0")->required();
+  gateway->add_option("--port", gateway_options.port,
+                      "serial device, e.g. /dev/ttyACM0 (one that is no terminal is refused; a missing one is waited for)")
+      ->required();
   gateway->add_option("--baud", gateway_options.baud, "baud rate: 115200 (default), 230400, 250000, 500000, 1000000");
   gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
       ->check(CLI::IsMember({"host", "onboard"}));
