@@ -13,7 +13,7 @@ namespace heli {
 namespace {
 
 // A controller answers a set-point when it takes it: at its next estimate or within 20 ms.
-constexpr double kAnswerTimeout = 2.0;  // s
+constexpr double kAnswerTimeout = 5.0;  // s, generous: a loaded machine delays the answer
 
 msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t index, std::size_t count) {
   msg::SetPoint s;
