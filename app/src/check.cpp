@@ -148,6 +148,9 @@ std::string check_optimal(Mpc& mpc, const Eigen::MatrixXd& A, const Decision& d,
   if (step.status != QpStatus::optimal)
     return std::string("the QP rebuilt from the recording is ") + to_string(step.status) +
            ", the controller found it optimal";
+  if (mpc.qp().rows() != A.rows())
+    return "the controller's QP has " + std::to_string(mpc.qp().rows()) + " constraint rows, eq (24) has " +
+           std::to_string(A.rows());
   const Kkt r = kkt_of(mpc, A);
   const std::pair<const char*, double> conditions[] = {{"primal feasibility", r.primal},
                                                        {"dual feasibility (a multiplier < 0)", r.dual},
