@@ -4,8 +4,6 @@
 // describe_config() are all driven by those tables: nothing here is written per key.
 #include "heli/config/config.hpp"
 
-#include "heli/controller/setpoint_schedule.hpp"
-
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -22,6 +20,8 @@
 #include <sstream>
 #include <type_traits>
 #include <utility>
+
+#include "heli/controller/setpoint_schedule.hpp"
 
 namespace heli {
 namespace {
