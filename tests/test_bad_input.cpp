@@ -2,7 +2,8 @@
 // with its code (2 for bad input) and a message naming the culprit, before any node starts. "No
 // node started" is asserted on DDS itself: a watcher participant on the cases' domain (120) sees
 // every participant that appears on it, and none may. Then `heli setpoint` against a running
-// controller: accepted, refused (outside the controller's limits, schedule full), nobody there.
+// controller: accepted, refused (outside the controller's limits, schedule full), nobody there;
+// and against the gateway of an on-board MPC, which takes the set-points there.
 #include <gtest/gtest.h>
 
 #include <fastdds/dds/domain/DomainParticipantListener.hpp>
@@ -25,6 +26,7 @@ using test::Process;
 constexpr int kCaseDomain = 120;      // every case of the table
 constexpr int kControlDomain = 121;   // the watcher's own check: a node that does start
 constexpr int kSetpointDomain = 122;  // heli setpoint against a controller
+constexpr int kOnboardDomain = 123;   // heli setpoint against the gateway of an on-board MPC
 
 // Every participant that appears on a domain, from the watcher's creation on.
 class ParticipantWatch : public fdds::DomainParticipantListener {
@@ -379,6 +381,30 @@ TEST(BadInput, HeliSetpointReportsTheControllersAnswer) {
   controller.signal(SIGTERM);
   EXPECT_TRUE(source.wait(10));
   EXPECT_TRUE(controller.wait(10));
+}
+
+// With the MPC on the board, the gateway takes the set-points and answers them.
+TEST(BadInput, HeliSetpointReportsTheOnboardGatewaysAnswer) {
+  const std::string dir = test::make_test_dir("setpoint-onboard");
+  const std::string domain = std::to_string(kOnboardDomain), link = dir + "/board.pty";
+  const std::string narrow = test::write_file(dir + "/narrow.yaml", "setpoints: {theta_max: 0.4}\n");
+  Participant dds(kOnboardDomain, "measurement_watch");  // the gateway arms once it has a reader
+  Reader<msg::Measurement> measurements = dds.reader<msg::Measurement>(ReaderHistory::latest);
+  Process board({"board-sim", "--config", narrow, "--domain", domain, "--link", link}, dir, "board");
+  Process gateway({"gateway", "--config", narrow, "--domain", domain, "--port", link, "--mode", "onboard", "--wait-for", ""},
+                  dir, "gateway");
+  msg::Measurement m;
+  ASSERT_TRUE(wait_until([&] { return measurements.take(m); }, 20)) << gateway.err();
+
+  Process good({"setpoint", "--theta", "0.3", "--psi", "0", "--domain", domain}, dir, "good");
+  ASSERT_TRUE(good.wait(15));
+  EXPECT_EQ(good.exit_code(), 0) << good.err();
+  Process wide({"setpoint", "--theta", "0.5", "--psi", "0", "--domain", domain}, dir, "wide");
+  ASSERT_TRUE(wide.wait(15));
+  EXPECT_EQ(wide.exit_code(), 3) << wide.err();
+  EXPECT_NE(wide.err().find("theta = 0.5: outside [-0.6, 0.4] rad"), std::string::npos) << wide.err();
+  for (Process* p : {&gateway, &board}) p->signal(SIGTERM);
+  for (Process* p : {&gateway, &board}) EXPECT_TRUE(p->wait(15));
 }
 
 }  // namespace

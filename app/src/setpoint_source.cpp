@@ -1,18 +1,12 @@
 #include "setpoint_source.hpp"
 
-#include <fastdds/dds/domain/DomainParticipantListener.hpp>
-#include <fastdds/rtps/participant/ParticipantDiscoveryInfo.h>
-#include <fastdds/rtps/reader/ReaderDiscoveryInfo.h>
-
-#include <atomic>
-#include <mutex>
-
 #include "heli/common/node.hpp"
 
 namespace heli {
 namespace {
 
-// A controller answers a set-point when it takes it: at its next estimate or within 20 ms.
+// A controller answers a set-point when it takes it: at its next estimate or within 20 ms (a
+// gateway at its next board sample).
 constexpr double kAnswerTimeout = 5.0;  // s, generous: a loaded machine delays the answer
 
 msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t index, std::size_t count) {
@@ -24,30 +18,6 @@ msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t 
   s.count(std::uint32_t(count));
   return s;
 }
-
-// Tells when a controller's set-point reader has been discovered: a transient-local sample
-// written before that reaches it only while the writer lives, and `heli setpoint` exits soon.
-class ControllerWatch : public fdds::DomainParticipantListener {
- public:
-  void on_participant_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
-    if (info.status != eprosima::fastrtps::rtps::ParticipantDiscoveryInfo::DISCOVERED_PARTICIPANT) return;
-    if (info.info.m_participantName.to_string() != "heli_controller") return;
-    std::lock_guard<std::mutex> lock(mutex_);
-    controllers_.push_back(info.info.m_guid.guidPrefix);
-  }
-  void on_subscriber_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
-    if (info.info.topicName().to_string() != topics::Traits<msg::SetPoint>::name) return;
-    std::lock_guard<std::mutex> lock(mutex_);
-    for (const auto& prefix : controllers_)
-      if (prefix == info.info.guid().guidPrefix) found_ = true;
-  }
-  bool found() const { return found_; }
-
- private:
-  std::mutex mutex_;
-  std::vector<eprosima::fastrtps::rtps::GuidPrefix_t> controllers_;
-  std::atomic<bool> found_{false};
-};
 
 }  // namespace
 
@@ -75,12 +45,14 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
     log->error("--at {} rejected: must be a finite time >= 0 s", at);
     return 2;
   }
-  ControllerWatch watch;  // declared first: it outlives the participant that calls it
-  Participant dds(config.domain, "setpoint", &watch);
-  // The answer is volatile: its reader must be matched before the set-point is written.
+  Participant dds(config.domain, "setpoint");
+  // Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them.
+  // The answer is volatile, so its reader must be matched before the set-point is written; the
+  // set-point is durable, so it reaches the taker's reader even if that matches later, while
+  // this writer lives, and it lives until the answer.
   Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
-  if (!wait_until([&] { return watch.found() && writer.matched() > 0 && answers.matched() > 0; }, 5.0)) {
+  if (!wait_until([&] { return answers.matched() > 0; }, 5.0)) {
     log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
     return 1;
   }

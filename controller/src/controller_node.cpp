@@ -6,7 +6,7 @@
 
 #include "heli/common/node.hpp"
 #include "heli/controller/incremental_mpc.hpp"
-#include "heli/controller/setpoint_schedule.hpp"
+#include "heli/controller/setpoint_intake.hpp"
 
 namespace heli {
 namespace {
@@ -67,38 +67,15 @@ class ControllerNode {
   }
 
  private:
+  // Every set-point is answered on heli/setpoint_ack, so a refusal reaches its sender.
   void take_setpoints() {
     msg::SetPoint s;
     while (setpoint_reader_.take(s)) {
-      const std::string why = std::isfinite(s.stamp()) && s.stamp() >= 0
-                                  ? check_setpoint(s.theta(), s.psi(), config_.setpoints)
-                                  : "stamp " + std::to_string(s.stamp()) + " is not a finite time >= 0";
-      if (!why.empty()) {
+      const std::string why = take_setpoint(s, config_.setpoints, schedule_);
+      if (!why.empty())
         node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
-        acknowledge(s, why);
-        continue;
-      }
-      if (!schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count())) {
-        const std::string full = "schedule full: " + std::to_string(SetpointSchedule::kCapacity) + " set-points pending";
-        node_.log->error("rejected set-point at t = {} s: {}", s.stamp(), full);
-        acknowledge(s, full);
-        continue;
-      }
-      acknowledge(s, "");
+      ack_writer_.write(setpoint_ack(s, why));
     }
-  }
-
-  // Answers a set-point on heli/setpoint_ack: accepted when `why` is empty.
-  void acknowledge(const msg::SetPoint& s, const std::string& why) {
-    msg::SetpointAck a;
-    a.stamp(s.stamp());
-    a.theta(s.theta());
-    a.psi(s.psi());
-    a.index(s.index());
-    a.count(s.count());
-    a.accepted(why.empty());
-    a.reason(why.substr(0, 128));
-    ack_writer_.write(a);
   }
 
   void handle(const msg::StateEstimate& e) {

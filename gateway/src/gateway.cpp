@@ -12,9 +12,10 @@
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <optional>
 
 #include "heli/common/node.hpp"
-#include "heli/controller/setpoint_schedule.hpp"
+#include "heli/controller/setpoint_intake.hpp"
 #include "heli/protocol/link_rate.hpp"
 
 namespace heli {
@@ -34,6 +35,7 @@ class Gateway {
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)) {
     publish_latency_.reserve(1 << 16);
+    if (options.mode == proto::Mode::onboard_mpc) ack_writer_.emplace(node_.dds.writer<msg::SetpointAck>());
   }
 
   ~Gateway() { disconnect(); }
@@ -229,12 +231,10 @@ class Gateway {
   void forward_setpoints() {
     msg::SetPoint s;
     while (setpoint_reader_.take(s)) {
-      const std::string why = check_setpoint(s.theta(), s.psi(), config_.setpoints);
-      if (!why.empty() || !std::isfinite(s.stamp())) {
-        node_.log->error("rejected set-point (theta {}, psi {}): {}", s.theta(), s.psi(), why.empty() ? "bad stamp" : why);
-        continue;
-      }
-      schedule_.add({s.stamp(), s.theta(), s.psi()}, s.index(), s.count());
+      const std::string why = take_setpoint(s, config_.setpoints, schedule_);
+      if (!why.empty())
+        node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
+      ack_writer_->write(setpoint_ack(s, why));
     }
     if (last_k_ == setpoint_sent_for_k_) return;
     setpoint_sent_for_k_ = last_k_;
@@ -301,6 +301,8 @@ class Gateway {
   Writer<msg::LinkStatus> link_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
   Reader<msg::SetPoint> setpoint_reader_;
+  // On-board MPC only: the board's set-points are taken here, so the answers come from here.
+  std::optional<Writer<msg::SetpointAck>> ack_writer_;
 };
 
 // Whether the character device `rdev` belongs to one of the kernel's terminal drivers, as listed

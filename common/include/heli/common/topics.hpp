@@ -8,7 +8,7 @@
 // | heli/controller_status | ControllerStatus | controller -> recorder, monitor            |
 // | heli/plant_truth       | PlantTruth       | plant -> recorder, monitor (never the loop)|
 // | heli/setpoint          | SetPoint         | scenario or `heli setpoint` -> controller  |
-// | heli/setpoint_ack      | SetpointAck      | controller -> `heli setpoint`              |
+// | heli/setpoint_ack      | SetpointAck      | controller, gateway -> `heli setpoint`     |
 // | heli/board_telemetry   | BoardTelemetry   | gateway (on-board MPC) -> recorder, monitor|
 // | heli/link_status       | LinkStatus       | gateway -> recorder, monitor               |
 // | heli/node_state        | NodeState        | every node -> every node                   |
