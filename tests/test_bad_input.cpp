@@ -163,6 +163,14 @@ std::vector<Case> cases() {
       {"cli", {"sim", "--rig", "board", "--domain", d}, 2, "--rig board needs --port"},
       {"cli", {"gateway", "--domain", d}, 2, "--port is required"},
       {"cli", {"gateway", "--port", "/dev/ttyACM0", "--mode", "sideways", "--domain", d}, 2, "sideways"},
+      {"cli", {"plant", "--duration", "nan", "--domain", d}, 2, "--duration: Value nan is not a finite number"},
+      {"cli", {"sim", "--rig", "virtual", "--speed", "nan", "--domain", d}, 2, "--speed: Value nan is not a finite number"},
+      {"cli", {"board-sim", "--speed", "inf", "--domain", d}, 2, "--speed: Value inf is not a finite number"},
+      {"cli", {"gateway", "--port", "/dev/null", "--duration", "-nan", "--domain", d}, 2, "--duration: Value -nan"},
+      {"cli", {"bridge", "--bind", "999.1.1.1", "--domain", d}, 2, "--bind 999.1.1.1: not a numeric IPv4 or IPv6 address"},
+      {"cli", {"sim", "--record", "/proc/heli-run", "--domain", d}, 2, "--record /proc/heli-run: cannot create the folder"},
+      {"cli", {"monitor", "--record", "/proc/heli-run/run.mcap", "--quiet", "--domain", d}, 2, "cannot create the folder /proc/heli-run"},
+      {"cli", {"monitor", "--wait-for-topics", "measurement,bogus", "--quiet", "--domain", d}, 2, "'bogus' is not a heli topic"},
       // Configuration: the file, the key, the value and the rule.
       {"config", {"sim", "--config", "@syntax.yaml", "--domain", d}, 2, "@syntax.yaml: line 2"},
       {"config", {"sim", "--config", "@unknown.yaml", "--domain", d}, 2, "unknown key 'mpc.foo'"},
@@ -194,7 +202,8 @@ std::vector<Case> cases() {
       {"config", {"board-sim", "--config", "@ts.yaml", "--domain", d}, 2, "mpc.Ts = 0"},
       {"config", {"bridge", "--config", "@kind.yaml", "--domain", d}, 2, "estimator.kind"},
       // Scenarios, checked against the run's config before anything starts.
-      {"scenario", {"sim", "--scenario", "@long.yaml", "--domain", d}, 2, "@long.yaml: duration = 100000: must be in [0.5, 86400] s"},
+      {"scenario", {"sim", "--scenario", "@long.yaml", "--record", "@no-run", "--domain", d}, 2,
+       "@long.yaml: duration = 100000: must be in [0.5, 86400] s"},
       {"scenario", {"sim", "--scenario", "@tiny.yaml", "--domain", d}, 2, "duration = 1e-09: must be in [0.5, 86400] s"},
       {"scenario", {"sim", "--scenario", "@short.yaml", "--domain", d}, 2, "duration = 0.2: must be in [0.5, 86400] s"},
       {"scenario", {"sim", "--scenario", "@many.yaml", "--domain", d}, 2, "setpoints: 65 entries: at most 64"},
@@ -293,6 +302,7 @@ TEST(BadInput, EveryCaseExitsWithItsCodeAndNamesTheCulpritBeforeAnyNodeStarts) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
     EXPECT_EQ(watch.seen().size(), seen_before) << "a participant appeared on domain " << kCaseDomain;
   }
+  EXPECT_FALSE(std::filesystem::exists(dir + "/no-run")) << "a run folder was made for a refused run";
   std::this_thread::sleep_for(std::chrono::milliseconds(500));  // late announcements
   EXPECT_TRUE(watch.seen().empty()) << watch.seen().size() << " participants appeared, the first " << watch.seen()[0];
 }

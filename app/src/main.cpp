@@ -16,6 +16,7 @@
 #include "heli/plant/plant_node.hpp"
 #include "board_check.hpp"
 #include "check.hpp"
+#include "cli_checks.hpp"
 #include "qp_tool.hpp"
 #include "replay.hpp"
 #include "report.hpp"
@@ -50,6 +51,12 @@ bool baud_accepted(int baud) {
   if (heli::proto::supported_baud(baud)) return true;
   std::cerr << "heli: --baud " << baud << ": " << heli::baud_refusal() << "\n";
   return false;
+}
+
+// Bad input found after parsing: the option, why, and exit code 2.
+int refuse(const std::string& option, const std::string& why) {
+  std::cerr << "heli: " << option << ": " << why << "\n";
+  return 2;
 }
 
 std::vector<std::string> split(const std::string& list) {
@@ -89,7 +96,7 @@ int main(int argc, char** argv) {
   sim->add_option("--baud", sim_options.baud, "baud rate of the board's UART: 115200 (default), 230400, 250000, 500000, 1000000");
   sim->add_option("--mode", sim_mode, "host: estimator and MPC on the host; onboard: on the board (the paper's mode)")
       ->check(CLI::IsMember({"host", "onboard"}));
-  sim->add_option("--speed", sim_options.speed, "virtual board: board time per wall time")->check(CLI::Range(0.1, 20.0));
+  sim->add_option("--speed", sim_options.speed, "virtual board: board time per wall time")->check(heli::finite_range(0.1, 20.0));
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
@@ -98,7 +105,7 @@ int main(int argc, char** argv) {
   auto* plant_lockstep = plant->add_flag("--lockstep", "advance only when the command arrived (default)");
   auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
   plant_lockstep->excludes(plant_realtime);
-  plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(CLI::Range(0.001, 86400.0));
+  plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(heli::finite_range(0.001, 86400.0));
   plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts");
 
   auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
@@ -147,8 +154,8 @@ int main(int argc, char** argv) {
   heli::BoardSimOptions board_options;
   add_common(board_sim, common);
   board_sim->add_option("--link", board_options.link, "keep a symlink to the pty here (stable when the UART is re-plugged)");
-  board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(CLI::Range(0.1, 20.0));
-  board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(CLI::Range(0.0, 86400.0));
+  board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(heli::finite_range(0.1, 20.0));
+  board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(heli::finite_range(0.0, 86400.0));
   board_sim->add_flag("--hand", board_options.hand, "read hand moves from stdin: 'move pitch|yaw DEGREES [SECONDS]', 'release'");
 
   auto* gateway = app.add_subcommand("gateway", "map the board's serial protocol to the heli topics");
@@ -162,7 +169,7 @@ int main(int argc, char** argv) {
   gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
       ->check(CLI::IsMember({"host", "onboard"}));
   gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
-      ->check(CLI::Range(0.0, 86400.0));
+      ->check(heli::finite_range(0.0, 86400.0));
   gateway->add_option("--wait-for", gateway_wait, "comma-separated nodes that must be ready before the board is armed");
 
   auto* board = app.add_subcommand("board", "tools for a real board");
@@ -173,8 +180,8 @@ int main(int argc, char** argv) {
   board_check->add_option("--port", check_options.port, "serial device of the board, e.g. /dev/ttyACM0")->required();
   board_check->add_option("--baud", check_options.baud, "baud rate: 115200 (default), 230400, 250000, 500000, 1000000");
   board_check->add_option("--duty", check_options.duty, "% for each motor in turn (default 10; the board holds motor tests at <= 15)")
-      ->check(CLI::Range(1.0, 15.0));
-  board_check->add_option("--spin", check_options.spin, "s per motor (default 2)")->check(CLI::Range(0.5, 10.0));
+      ->check(heli::finite_range(1.0, 15.0));
+  board_check->add_option("--spin", check_options.spin, "s per motor (default 2)")->check(heli::finite_range(0.5, 10.0));
 
   auto* qp = app.add_subcommand("qp", "solve every QP of a heli_qp_v1 file and compare with its optima");
   std::string qp_file, qp_out;
@@ -228,6 +235,7 @@ int main(int argc, char** argv) {
         (*board_check && !baud_accepted(check_options.baud)))
       return 2;
     if (*sim) {
+      const heli::Scenario scenario = scenario_of(scenario_path, c);  // refused before the folder is made
       sim_options.config_path = common.config_path;
       sim_options.lockstep = !*realtime;
       sim_options.rig = rig == "sim" ? heli::Rig::sim : rig == "virtual" ? heli::Rig::virtual_board : heli::Rig::board;
@@ -240,16 +248,15 @@ int main(int argc, char** argv) {
         // The rig is to fly now: a device that is not there is a mistake, not one to wait for.
         const std::string why = std::filesystem::exists(sim_options.port) ? heli::serial_device_problem(sim_options.port)
                                                                           : "no such device";
-        if (!why.empty()) {
-          std::cerr << "heli: --port " << sim_options.port << ": " << why << "\n";
-          return 2;
-        }
+        if (!why.empty()) return refuse("--port " + sim_options.port, why);
       }
+      if (const std::string why = heli::record_folder_problem(sim_options.record_dir); !why.empty())
+        return refuse("--record " + sim_options.record_dir, why);
       if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
         std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
         return 2;
       }
-      return heli::run_sim(sim_options, c, scenario_of(scenario_path, c));
+      return heli::run_sim(sim_options, c, scenario);
     }
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
     heli::install_stop_handlers();
@@ -265,7 +272,11 @@ int main(int argc, char** argv) {
     if (*replay) return heli::run_replay(c, replay_options);
     if (*board_sim) return heli::run_board_sim(c, board_options);
     if (*board_check) return heli::run_board_check(c, check_options);
-    if (*bridge) return heli::run_foxglove_bridge(c, bridge_options);
+    if (*bridge) {
+      if (const std::string why = heli::bind_address_problem(bridge_options.bind); !why.empty())
+        return refuse("--bind " + bridge_options.bind, why);
+      return heli::run_foxglove_bridge(c, bridge_options);
+    }
     if (*gateway) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
       gateway_options.wait_for = split(gateway_wait);
@@ -274,6 +285,10 @@ int main(int argc, char** argv) {
     if (*monitor) {
       monitor_options.live = !quiet;
       monitor_options.wait_for_topics = split(wait_topics);
+      if (const std::string why = heli::unknown_topic(monitor_options.wait_for_topics); !why.empty())
+        return refuse("--wait-for-topics " + wait_topics, why);
+      if (const std::string why = heli::record_folder_problem(monitor_options.record_dir); !why.empty())
+        return refuse("--record " + monitor_options.record_dir, why);
       return heli::run_monitor_node(c, monitor_options);
     }
   } catch (const heli::ConfigError& e) {

@@ -1,0 +1,62 @@
+#include "cli_checks.hpp"
+
+#include <arpa/inet.h>
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+#include <system_error>
+
+#include "heli/common/topics.hpp"
+
+namespace heli {
+
+CLI::Validator finite_range(double lo, double hi) {
+  std::ostringstream range;
+  range << "[" << lo << " - " << hi << "]";
+  return CLI::Validator(
+      [lo, hi, text = range.str()](std::string& value) -> std::string {
+        double x = 0;
+        if (!CLI::detail::lexical_cast(value, x) || !std::isfinite(x)) return "Value " + value + " is not a finite number";
+        if (x < lo || x > hi) return "Value " + value + " not in range " + text;
+        return "";
+      },
+      "FLOAT in " + range.str());
+}
+
+std::string record_folder_problem(const std::string& path) {
+  std::filesystem::path folder(path);
+  if (folder.extension() == ".mcap") folder = folder.parent_path();
+  if (folder.empty()) return "";
+  std::error_code ec;
+  std::filesystem::create_directories(folder, ec);  // the recorder would create it anyway
+  if (ec) return "cannot create the folder " + folder.string() + ": " + ec.message();
+  if (!std::filesystem::is_directory(folder)) return folder.string() + " is not a folder";
+  return "";
+}
+
+std::string bind_address_problem(const std::string& address) {
+  unsigned char bytes[16];
+  if (address == "localhost" || inet_pton(AF_INET, address.c_str(), bytes) == 1 ||
+      inet_pton(AF_INET6, address.c_str(), bytes) == 1)
+    return "";
+  return "not a numeric IPv4 or IPv6 address (e.g. 127.0.0.1, 0.0.0.0, ::1)";
+}
+
+std::string unknown_topic(const std::vector<std::string>& names) {
+  std::vector<std::string> known;
+  topics::for_each_data_topic([&](auto topic) {
+    known.push_back(std::string(topics::Traits<typename decltype(topic)::type>::name).substr(5));  // without "heli/"
+  });
+  for (const std::string& name : names) {
+    bool found = false;
+    for (const std::string& k : known) found = found || k == name;
+    if (found) continue;
+    std::string list;
+    for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+    return "'" + name + "' is not a heli topic (one of " + list + ")";
+  }
+  return "";
+}
+
+}  // namespace heli

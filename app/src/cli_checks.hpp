@@ -1,0 +1,25 @@
+// Checks of command-line values that CLI11 cannot make, done before anything starts: each returns
+// "" or why the value is refused (main prints it after the option and exits 2).
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <string>
+#include <vector>
+
+namespace heli {
+
+// Like CLI::Range for reals, but nan is refused too (CLI::Range lets it through: every comparison
+// with nan is false, and `--duration nan` reached the plant).
+CLI::Validator finite_range(double lo, double hi);
+
+// A folder to record into (or the folder of FILE.mcap): it must exist or be creatable.
+std::string record_folder_problem(const std::string& path);
+
+// A numeric IPv4 or IPv6 address, or localhost: what heli bridge can listen on.
+std::string bind_address_problem(const std::string& address);
+
+// Topic names without "heli/", as `heli monitor --wait-for-topics` takes them: each must be a heli
+// topic, else the monitor would wait for its writer forever.
+std::string unknown_topic(const std::vector<std::string>& names);
+
+}  // namespace heli
