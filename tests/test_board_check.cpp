@@ -8,6 +8,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <csignal>
 #include <regex>
@@ -151,11 +152,13 @@ TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
   ASSERT_TRUE(check.expect(R"(PASS: protocol version 1, board disarmed)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[2/6\] last fault record\s+PASS: none)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder: lift the nose)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move pitch 20 0.5");
   ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
   check.type("\r");
   ASSERT_TRUE(check.expect(R"(PASS: \+22[78] counts = \+20\.0 deg at 11\.38 counts/deg: counts up)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder: turn the rig counter-clockwise)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(yaw +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move yaw 30 0.5");
   ASSERT_TRUE(check.expect(R"(yaw +\+34[012] counts)")) << check.screen();
   check.type("\r");
@@ -185,10 +188,12 @@ TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
   start(rig);
   Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move pitch 20 0.2");
   ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
   check.type("\r");
   ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(yaw +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move yaw 30 0.2");
   ASSERT_TRUE(check.expect(R"(yaw +\+34[012] counts)")) << check.screen();
   check.type("\r");
@@ -214,10 +219,12 @@ TEST(BoardCheck, CtrlCDuringASpinStopsTheMotorAndExits130) {
   start(rig);
   Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move pitch 20 0.2");
   ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
   check.type("\r");
   ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(yaw +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move yaw 30 0.2");
   ASSERT_TRUE(check.expect(R"(yaw +\+34[012] counts)")) << check.screen();
   check.type("\r");
@@ -236,6 +243,7 @@ TEST(BoardCheck, ReversedAndMissingCountsFailWithWhatToCheck) {
   start(rig);
   Terminal check({"board", "check", "--port", rig.board.link()});
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move pitch -20 0.2");  // as if A and B were swapped
   ASSERT_TRUE(check.expect(R"(pitch +-22[78] counts)")) << check.screen();
   check.type("\r");
@@ -251,42 +259,84 @@ TEST(BoardCheck, ReversedAndMissingCountsFailWithWhatToCheck) {
   EXPECT_EQ(rig.board.log().find("board state 2"), std::string::npos) << "a motor was armed";
 }
 
-// A board played by the test: Status and FaultReport frames on a pty, as the K64F sends them after
-// a fault reset.
-TEST(BoardCheck, TheBoardsFaultRecordIsShownInWords) {
-  const int board = posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
-  ASSERT_GE(board, 0);
-  ASSERT_EQ(grantpt(board), 0);
-  ASSERT_EQ(unlockpt(board), 0);
-  const std::string device = ptsname(board);
-  Terminal check({"board", "check", "--port", device});
-  std::uint16_t seq = 0;
-  auto send = [&](proto::Message m) {
-    m.seq = seq++;
+// A board played by the test on a pty, as the K64F after a fault reset: Status, FaultReport and
+// Diagnostics every 100 ms, a Measurement every 20 ms, with the pitch angle and the decoder's error
+// counter set by the test.
+class PlayedBoard {
+ public:
+  PlayedBoard() {
+    fd_ = posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
+    if (fd_ < 0 || grantpt(fd_) != 0 || unlockpt(fd_) != 0) return;
+    device_ = ptsname(fd_);
+    thread_ = std::thread([this] { play(); });
+  }
+  ~PlayedBoard() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+    if (fd_ >= 0) close(fd_);
+  }
+  const std::string& device() const { return device_; }
+  std::atomic<float> theta{0};
+  std::atomic<std::uint32_t> encoder_errors{0};
+
+ private:
+  void send(proto::Message m) {
+    m.seq = seq_++;
     std::uint8_t frame[proto::kMaxFrame];
     const std::size_t n = proto::encode_frame(m, frame, sizeof frame);
-    return write(board, frame, n) == ssize_t(n);
-  };
-  bool shown = false;
-  for (int i = 0; i < 100 && !shown; ++i) {  // a Status and its FaultReport every 100 ms, for up to 10 s
-    proto::Message status{};
-    status.id = proto::MsgId::status;
-    status.status = {proto::BoardState::disarmed, proto::Mode::host_control, proto::Fault::none, 0, 0, 0};
-    proto::Message fault{};
-    fault.id = proto::MsgId::fault_report;
-    fault.fault_report = {3, 1u << 25, 1u << 30, 0, 0, 0x00002F41u, 0x00002F2Du, 0x61000000u, 1};
-    send(status);
-    send(fault);
-    shown = check.expect(R"(WARN: the board was reset by a fault: HardFault \(exception 3\) at pc 0x00002F41)", 0.1);
+    if (write(fd_, frame, n) != ssize_t(n)) return;  // nobody reading yet: the frame is lost, as on a real link
   }
-  EXPECT_TRUE(shown) << check.screen();
+  void play() {
+    for (int tick = 0; !stop_; ++tick) {
+      proto::Message m{};
+      m.id = proto::MsgId::measurement;
+      m.measurement = {std::uint32_t(tick), theta.load(), 0.0f, 0.0f, 0.0f};
+      send(m);
+      if (tick % 5 == 0) {
+        m.id = proto::MsgId::status;
+        m.status = {proto::BoardState::disarmed, proto::Mode::host_control, proto::Fault::none, 0, 0, 0};
+        send(m);
+        m.id = proto::MsgId::fault_report;
+        m.fault_report = {3, 1u << 25, 1u << 30, 0, 0, 0x00002F41u, 0x00002F2Du, 0x61000000u, 1};
+        send(m);
+        m.id = proto::MsgId::diagnostics;
+        m.diagnostics = {encoder_errors.load(), 0, 0, 0};
+        send(m);
+      }
+      std::uint8_t from_host[256];
+      while (read(fd_, from_host, sizeof from_host) > 0) {  // heartbeats and disarms: read, as a board does
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+
+  int fd_ = -1;
+  std::string device_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::uint16_t seq_ = 0;
+};
+
+TEST(BoardCheck, TheBoardsFaultRecordAndIllegalTransitionsAreShownInWords) {
+  PlayedBoard board;
+  ASSERT_FALSE(board.device().empty());
+  Terminal check({"board", "check", "--port", board.device()});
+  ASSERT_TRUE(check.expect(R"(board counters: 0 encoder errors, 0 tick overruns)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(WARN: the board was reset by a fault: HardFault \(exception 3\) at pc 0x00002F41)")) << check.screen();
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(CFSR 0x02000000 \[DIVBYZERO\], HFSR 0x40000000 \[FORCED\])")))
       << check.screen();
-  ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)", 10)) << check.screen();
+  ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
+  board.encoder_errors = 7;  // noise on the lines while the axis moves
+  board.theta = float(20 * 3.14159265358979 / 180);
+  ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
+  check.type("\r");
+  ASSERT_TRUE(check.expect(R"(FAIL: \+22[78] counts, but 7 illegal transitions \(both pins changed at once\))")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder)")) << check.screen();
   check.type("q");
   EXPECT_EQ(check.exit_code(), 3) << check.screen();
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(fault record +WARN)"))) << check.screen();
-  close(board);
+  EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(pitch encoder +FAIL)"))) << check.screen();
 }
 
 TEST(BoardCheck, RunsAtAFastBaudRateAndAKeyAtAPromptAborts) {

@@ -33,9 +33,11 @@ class ScriptedBoard : public Board {
     return n;
   }
   std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
+    if (refuse_writes) return 0;  // a full transmit buffer
     tx.insert(tx.end(), data, data + length);
     return length;
   }
+  Counters counters() override { return board_counters; }
   std::uint32_t cycles() override { return clock += 1000; }
   std::uint32_t cycles_per_second() override { return 120000000; }
   void kick_watchdog() override { ++kicks; }
@@ -79,6 +81,8 @@ class ScriptedBoard : public Board {
   std::uint16_t seq = 0;
   std::uint32_t clock = 0;
   int kicks = 0;
+  bool refuse_writes = false;
+  Counters board_counters;
   proto::FrameDecoder decoder;
 };
 
@@ -249,6 +253,31 @@ TEST_F(FirmwareCore, AFaultRecordIsReportedAfterEveryStatusAndOnlyThen) {
   }
   EXPECT_EQ(statuses, 2);
   EXPECT_EQ(reports, statuses);
+}
+
+TEST_F(FirmwareCore, DiagnosticsFollowEveryStatusWithTheBoardsCountersAndTheDroppedFrames) {
+  board.board_counters = {3, 2, 1};
+  firmware.step(board);  // the first Status (and its Diagnostics)
+  board.refuse_writes = true;
+  for (int i = 0; i < 5; ++i) firmware.step(board);  // 5 Measurements lost
+  EXPECT_EQ(firmware.tx_dropped(), 5u);
+  board.refuse_writes = false;
+  for (int i = 0; i < 20; ++i) firmware.step(board);  // the next Status comes at 1 s
+  std::vector<proto::Diagnostics> seen;
+  const std::vector<proto::Message> sent = board.sent();
+  for (std::size_t i = 0; i < sent.size(); ++i) {
+    if (sent[i].id == proto::MsgId::status) {
+      ASSERT_LT(i + 1, sent.size());
+      EXPECT_EQ(sent[i + 1].id, proto::MsgId::diagnostics);  // no fault record: Diagnostics comes next
+    }
+    if (sent[i].id == proto::MsgId::diagnostics) seen.push_back(sent[i].diagnostics);
+  }
+  ASSERT_EQ(seen.size(), 2u);
+  EXPECT_EQ(seen[0].tx_dropped, 0u);
+  EXPECT_EQ(seen[1].tx_dropped, 5u);
+  EXPECT_EQ(seen[1].encoder_errors, 3u);
+  EXPECT_EQ(seen[1].tick_overruns, 2u);
+  EXPECT_EQ(seen[1].rx_dropped, 1u);
 }
 
 TEST(FaultRecord, OnlyASealedRecordIsValidAndTheCountGoesOn) {

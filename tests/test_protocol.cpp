@@ -95,6 +95,13 @@ Message blank(MsgId id, std::uint16_t seq) {
       if (x.faults != y.faults) return fail("faults");
       break;
     }
+    case MsgId::diagnostics: {
+      const Diagnostics &x = a.diagnostics, &y = b.diagnostics;
+      if (x.encoder_errors != y.encoder_errors || x.tick_overruns != y.tick_overruns || x.rx_dropped != y.rx_dropped ||
+          x.tx_dropped != y.tx_dropped)
+        return fail("counters");
+      break;
+    }
     default:
       return fail("unknown id");
   }
@@ -205,6 +212,9 @@ std::vector<Message> every_message() {
   m = blank(MsgId::fault_report, 0x0401);
   m.fault_report = {0xFF, 0, 0, 0, 0, 0, 0, 0, 0xFFFFFFFFu};  // zeros: the longest COBS expansion
   v.push_back(m);
+  m = blank(MsgId::diagnostics, 0x0500);
+  m.diagnostics = {0xFFFFFFFFu, 1, 0x01020304u, 0};
+  v.push_back(m);
   return v;
 }
 
@@ -237,7 +247,8 @@ TEST(Protocol, FrameLengthsFollowThePayloadTable) {
   const struct { MsgId id; std::size_t payload; } table[] = {
       {MsgId::arm, 1},          {MsgId::disarm, 0},       {MsgId::motor_command, 12},
       {MsgId::setpoint, 8},     {MsgId::heartbeat, 0},    {MsgId::measurement, 20},
-      {MsgId::telemetry, 42},   {MsgId::status, 15},      {MsgId::fault_report, 33}};
+      {MsgId::telemetry, 42},   {MsgId::status, 15},      {MsgId::fault_report, 33},
+      {MsgId::diagnostics, 16}};
   for (const auto& row : table) {
     Message m = blank(row.id, 0x0101);
     if (row.id == MsgId::status) m.status.state = BoardState::running;
@@ -489,7 +500,7 @@ TEST(Protocol, UnknownIdsAreCounted) {
   FrameDecoder d;
   int unknown = 0;
   for (int id = 0; id < 256; ++id) {
-    const bool known = (id >= 0x01 && id <= 0x05) || (id >= 0x81 && id <= 0x84);
+    const bool known = (id >= 0x01 && id <= 0x05) || (id >= 0x81 && id <= 0x85);
     if (known) continue;
     EXPECT_TRUE(decode_all(d, raw_frame(kVersion, static_cast<std::uint8_t>(id), 0, {})).empty());
     ++unknown;
@@ -503,7 +514,7 @@ TEST(Protocol, UnknownIdsAreCounted) {
 
 TEST(Protocol, WrongPayloadLengthIsALengthError) {
   const struct { std::uint8_t id; std::size_t length; } table[] = {
-      {0x01, 1}, {0x02, 0}, {0x03, 12}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}, {0x84, 33}};
+      {0x01, 1}, {0x02, 0}, {0x03, 12}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}, {0x84, 33}, {0x85, 16}};
   for (const auto& row : table) {
     FrameDecoder d;
     int wrong = 0;

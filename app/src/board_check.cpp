@@ -92,7 +92,8 @@ class Link {
     send(m);
   }
 
-  int statuses = 0, measurements = 0;
+  int statuses = 0, measurements = 0, diagnostics_seen = 0;
+  proto::Diagnostics diagnostics{};
   proto::Status status{};
   proto::Measurement measurement{};
   bool has_fault = false;
@@ -110,6 +111,9 @@ class Link {
     } else if (m.id == proto::MsgId::fault_report) {
       fault = m.fault_report;
       has_fault = true;
+    } else if (m.id == proto::MsgId::diagnostics) {
+      diagnostics = m.diagnostics;
+      ++diagnostics_seen;
     }
   }
 
@@ -142,6 +146,7 @@ struct Axis {
   const char* instruction;  // what to do by hand, in the + direction
   const char* pins;         // where its encoder is wired
   const char* sign;         // the firmware constant that flips it
+  bool software_decoded;    // Diagnostics::encoder_errors counts its illegal transitions
 };
 
 const char* state_name(proto::BoardState s) {
@@ -257,8 +262,14 @@ class BoardCheck {
       say("      FAIL: %s\n", s.detail.c_str());
       return false;
     }
-    std::snprintf(text, sizeof text, "protocol version %u, board %s, %u frames ok, %u bad", unsigned(proto::kVersion),
-                  state_name(link_.status.state), unsigned(link_.counters().frames_ok), unsigned(link_.counters().bad()));
+    fresh_diagnostics(link_.diagnostics_seen);
+    const proto::Diagnostics& d = link_.diagnostics;
+    std::snprintf(text, sizeof text,
+                  "protocol version %u, board %s, %u frames ok, %u bad; board counters: %u encoder errors, %u tick "
+                  "overruns, %u bytes in / %u frames out dropped",
+                  unsigned(proto::kVersion), state_name(link_.status.state), unsigned(link_.counters().frames_ok),
+                  unsigned(link_.counters().bad()), unsigned(d.encoder_errors), unsigned(d.tick_overruns),
+                  unsigned(d.rx_dropped), unsigned(d.tx_dropped));
     s.result = Result::pass;
     s.detail = text;
     say("      PASS: %s\n", text);
@@ -286,6 +297,15 @@ class BoardCheck {
     say("      %s: %s\n", result_text(s.result), s.detail.c_str());
   }
 
+  // Waits (at most 1.5 s: one a second, after each Status) for a Diagnostics after the first `seen`.
+  void fresh_diagnostics(int seen) {
+    const double end = wall_seconds() + 1.5;
+    while (link_.diagnostics_seen <= seen && wall_seconds() < end && !stop_requested()) {
+      link_.pump(0.05);
+      heartbeat();
+    }
+  }
+
   long counts(double angle) const { return std::lround(angle * counts_per_rev_ / (2 * kPi)); }
   double counts_per_degree() const { return counts_per_rev_ / 360.0; }
   double angle_of(const Axis& axis) const {
@@ -297,6 +317,8 @@ class BoardCheck {
     say("[%d/6] %s encoder: %s, then press Enter\n", number, axis.name, axis.instruction);
     link_.pump(0.05);
     const long start = counts(angle_of(axis));
+    const int diagnostics_before = link_.diagnostics_seen;
+    const std::uint32_t errors_before = link_.diagnostics.encoder_errors;
     long moved = 0;
     const int k = key([&] {
       moved = counts(angle_of(axis)) - start;
@@ -306,8 +328,19 @@ class BoardCheck {
     if (k != '\r' && k != '\n') return stopped();
     moved = counts(angle_of(axis)) - start;
     const double degrees = moved / counts_per_degree();
+    std::uint32_t illegal = 0;
+    if (axis.software_decoded) {  // its decoder counts the transitions it could not follow
+      fresh_diagnostics(std::max(diagnostics_before, link_.diagnostics_seen));
+      illegal = link_.diagnostics.encoder_errors - errors_before;
+    }
     char text[240];
-    if (degrees >= kMinMoveDegrees) {
+    if (illegal > 0) {
+      s.result = Result::fail;
+      std::snprintf(text, sizeof text,
+                    "%+ld counts, but %u illegal transitions (both pins changed at once): noise or a loose wire on A/B "
+                    "(%s), missing pull-ups, or edges faster than the decoder; the angle cannot be trusted",
+                    moved, unsigned(illegal), axis.pins);
+    } else if (degrees >= kMinMoveDegrees) {
       s.result = Result::pass;
       std::snprintf(text, sizeof text, "%+ld counts = %+.1f deg at %.2f counts/deg: counts up in the + direction", moved,
                     degrees, counts_per_degree());
@@ -417,9 +450,10 @@ class BoardCheck {
   Keys keys_;
   double last_heartbeat_ = 0;
   const Axis axes_[2] = {
-      {"pitch", "lift the nose by hand by about 20 degrees (nose-up is +)", "J1-7/J1-9, PTC8/PTC9", "kPitchEncoderSign"},
+      {"pitch", "lift the nose by hand by about 20 degrees (nose-up is +)", "J1-7/J1-9, PTC8/PTC9", "kPitchEncoderSign",
+       true},
       {"yaw", "turn the rig counter-clockwise seen from above by about 30 degrees (+)", "J1-1/J1-3, PTB18/PTB19",
-       "kYawEncoderSign"}};
+       "kYawEncoderSign", false}};
   std::vector<Step> steps_ = {{"link", Result::not_run, ""},          {"fault record", Result::not_run, ""},
                               {"pitch encoder", Result::not_run, ""}, {"yaw encoder", Result::not_run, ""},
                               {"pitch motor", Result::not_run, ""},   {"yaw motor", Result::not_run, ""}};

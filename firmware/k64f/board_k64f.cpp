@@ -249,10 +249,11 @@ std::size_t K64fBoard::uart_read(std::uint8_t* data, std::size_t capacity) {
   return n;
 }
 
+// A whole frame or nothing: a cut frame would also spoil the next one for the receiver.
 std::size_t K64fBoard::uart_write(const std::uint8_t* data, std::size_t length) {
   std::uint16_t head = g_tx.head;
   const std::size_t space = kTxBufferSize - std::uint16_t(head - g_tx.tail);
-  const std::size_t n = length < space ? length : space;
+  const std::size_t n = length <= space ? length : 0;
   for (std::size_t i = 0; i < n; ++i) g_tx.data[head++ & (kTxBufferSize - 1)] = data[i];
   g_tx.head = head;
   if (n != 0) {
@@ -261,6 +262,16 @@ std::size_t K64fBoard::uart_write(const std::uint8_t* data, std::size_t length) 
     heli::rt::enable_irq();
   }
   return n;
+}
+
+fw::Board::Counters K64fBoard::counters() {
+  Counters c;
+  heli::rt::disable_irq();
+  c.encoder_errors = g_pitch_decoder.illegal_transitions();
+  c.rx_dropped = g_rx_dropped;
+  heli::rt::enable_irq();
+  c.tick_overruns = overruns_;
+  return c;
 }
 
 std::uint32_t K64fBoard::cycles() { return heli::rt::reg32(heli::rt::kDwtCyccnt); }

@@ -30,8 +30,7 @@ class K64fBoard final : public fw::Board {
   std::uint32_t cycles() override;
   std::uint32_t cycles_per_second() override;
   void kick_watchdog() override;
-
-  std::uint32_t overruns() const { return overruns_; }
+  Counters counters() override;
 
  private:
   std::uint16_t last_yaw_ = 0;

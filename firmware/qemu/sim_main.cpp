@@ -116,8 +116,9 @@ class SimBoard final : public heli::fw::Board {
       for (std::size_t i = 0; i < length && sent_size_ < sizeof sent_; ++i) sent_[sent_size_++] = data[i];
       return length;
     }
+    if (length > sizeof g_tx.data - std::uint16_t(g_tx.head - g_tx.tail)) return 0;  // a whole frame or nothing
     std::size_t n = 0;
-    while (n < length && std::uint16_t(g_tx.head - g_tx.tail) < sizeof g_tx.data) {
+    while (n < length) {
       g_tx.data[g_tx.head % sizeof g_tx.data] = data[n++];
       g_tx.head = std::uint16_t(g_tx.head + 1);
     }
@@ -132,6 +133,13 @@ class SimBoard final : public heli::fw::Board {
   }
   std::uint32_t cycles_per_second() override { return heli::mps2::kSysClockHz; }
   void kick_watchdog() override {}
+  Counters counters() override {
+    Counters c;
+    heli::rt::disable_irq();
+    c.encoder_errors = g_pitch_decoder.illegal_transitions();
+    heli::rt::enable_irq();
+    return c;
+  }
 
  private:
   // One pin change and one interrupt per count the pitch moved since the last call.

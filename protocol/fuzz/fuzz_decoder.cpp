@@ -54,6 +54,11 @@ bool same(const Message& a, const Message& b) {
       return x.exception == y.exception && x.cfsr == y.cfsr && x.hfsr == y.hfsr && x.mmfar == y.mmfar &&
              x.bfar == y.bfar && x.pc == y.pc && x.lr == y.lr && x.xpsr == y.xpsr && x.faults == y.faults;
     }
+    case MsgId::diagnostics: {
+      const Diagnostics &x = a.diagnostics, &y = b.diagnostics;
+      return x.encoder_errors == y.encoder_errors && x.tick_overruns == y.tick_overruns && x.rx_dropped == y.rx_dropped &&
+             x.tx_dropped == y.tx_dropped;
+    }
   }
   return false;
 }

@@ -57,6 +57,9 @@ int main(int argc, char** argv) {
   m.id = MsgId::fault_report, m.seq = 303;
   m.fault_report = {3, 0x00020000u, 0x40000000u, 0, 0, 0x00000512u, 0xFFFFFFF9u, 0x21000000u, 1};
   all.push_back(m);
+  m.id = MsgId::diagnostics, m.seq = 304;
+  m.diagnostics = {2, 0, 17, 1};
+  all.push_back(m);
 
   std::vector<std::uint8_t> stream;
   int i = 0;

@@ -25,6 +25,7 @@ int payload_length(std::uint8_t id) {
     case MsgId::telemetry: return 4 + 8 * 4 + 1 + 1 + 4;
     case MsgId::status: return 3 + 3 * 4;
     case MsgId::fault_report: return 1 + 8 * 4;
+    case MsgId::diagnostics: return 4 * 4;
   }
   return -1;
 }
@@ -145,6 +146,11 @@ bool write_payload(const Message& m, Writer& w) {
       for (const std::uint32_t v : {f.cfsr, f.hfsr, f.mmfar, f.bfar, f.pc, f.lr, f.xpsr, f.faults}) w.u32(v);
       return true;
     }
+    case MsgId::diagnostics: {
+      const Diagnostics& d = m.diagnostics;
+      for (const std::uint32_t v : {d.encoder_errors, d.tick_overruns, d.rx_dropped, d.tx_dropped}) w.u32(v);
+      return true;
+    }
   }
   return false;
 }
@@ -213,6 +219,11 @@ bool read_payload(MsgId id, const std::uint8_t* p, Message& out) {
       FaultReport& f = out.fault_report;
       f.exception = r.u8();
       for (std::uint32_t* v : {&f.cfsr, &f.hfsr, &f.mmfar, &f.bfar, &f.pc, &f.lr, &f.xpsr, &f.faults}) *v = r.u32();
+      return true;
+    }
+    case MsgId::diagnostics: {
+      Diagnostics& d = out.diagnostics;
+      for (std::uint32_t* v : {&d.encoder_errors, &d.tick_overruns, &d.rx_dropped, &d.tx_dropped}) *v = r.u32();
       return true;
     }
   }

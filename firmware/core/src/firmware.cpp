@@ -166,7 +166,7 @@ void Firmware::send(Board& board, proto::Message& m) {
   m.seq = tx_seq_++;
   std::uint8_t frame[proto::kMaxFrame];
   const std::size_t n = proto::encode_frame(m, frame, sizeof frame);
-  board.uart_write(frame, n);  // a full transmit buffer drops the frame; the host sees the gap
+  if (board.uart_write(frame, n) < n) ++tx_dropped_;  // a full transmit buffer drops the frame; the host sees the gap
 }
 
 void Firmware::send_measurement(Board& board, float theta, float psi, const Mpc::Input& applied) {
@@ -187,6 +187,11 @@ void Firmware::send_status(Board& board) {
     f.fault_report = fault_report_;
     send(board, f);
   }
+  const Board::Counters c = board.counters();
+  proto::Message d;
+  d.id = proto::MsgId::diagnostics;
+  d.diagnostics = {c.encoder_errors, c.tick_overruns, c.rx_dropped, tx_dropped_};
+  send(board, d);
   state_changed_ = false;
   ticks_since_status_ = 0;
 }

@@ -29,6 +29,7 @@ enum class MsgId : std::uint8_t {
   telemetry = 0x82,      // Telemetry: every sample in on-board MPC mode
   status = 0x83,         // Status: on every state change and once a second
   fault_report = 0x84,   // FaultReport: the fault that last reset the board, after every Status
+  diagnostics = 0x85,    // Diagnostics: the board's error counters, after every Status
 };
 
 // motor_test: the bring-up of heli board check. Host commands as in host_control, but the motors
@@ -85,6 +86,15 @@ struct FaultReport {
   std::uint32_t faults;            // faults since power-on (this one included)
 };
 
+// Counters since boot of what a board can lose without failing: they tell wiring and load problems
+// apart during bring-up (heli board check) and flights.
+struct Diagnostics {
+  std::uint32_t encoder_errors;  // illegal transitions of the software quadrature decoder (pitch)
+  std::uint32_t tick_overruns;   // control ticks that started late because a step took longer than Ts
+  std::uint32_t rx_dropped;      // received bytes lost to a full receive buffer
+  std::uint32_t tx_dropped;      // frames not sent because the transmit buffer was full
+};
+
 struct Message {
   MsgId id;
   std::uint16_t seq;
@@ -96,6 +106,7 @@ struct Message {
     Telemetry telemetry;
     Status status;
     FaultReport fault_report;
+    Diagnostics diagnostics;
   };
 };
 

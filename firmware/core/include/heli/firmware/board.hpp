@@ -22,6 +22,12 @@ class Board {
   virtual std::uint32_t cycles() = 0;
   virtual std::uint32_t cycles_per_second() = 0;
   virtual void kick_watchdog() = 0;
+  // The board's own error counters since boot (proto::Diagnostics without tx_dropped, which the
+  // core counts); a board that cannot lose anything keeps the zeros.
+  struct Counters {
+    std::uint32_t encoder_errors = 0, tick_overruns = 0, rx_dropped = 0;
+  };
+  virtual Counters counters() { return {}; }
 };
 
 }  // namespace heli::fw

@@ -51,6 +51,7 @@ class Firmware {
   proto::Mode mode() const { return mode_; }
   proto::Fault fault() const { return fault_; }
   const proto::FrameDecoder::Counters& link_counters() const { return decoder_.counters(); }
+  std::uint32_t tx_dropped() const { return tx_dropped_; }
 
  private:
   using Mpc = IncrementalMpc<float>;
@@ -89,6 +90,7 @@ class Firmware {
   bool estimator_started_ = false;
   proto::FaultReport fault_report_{};
   bool has_fault_report_ = false;
+  std::uint32_t tx_dropped_ = 0;
 };
 
 }  // namespace heli::fw
