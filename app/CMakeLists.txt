@@ -1,4 +1,16 @@
 # The one `heli` executable: a subcommand per node, the launcher and the tools.
-add_executable(heli src/main.cpp src/sim_launcher.cpp src/run_report.cpp src/setpoint_source.cpp src/qp_tool.cpp src/report.cpp src/replay.cpp src/board_check.cpp src/check.cpp src/cli_checks.cpp)
+add_executable(heli
+  src/main.cpp
+  src/sim_launcher.cpp
+  src/run_report.cpp
+  src/setpoint_source.cpp
+  src/qp_tool.cpp
+  src/report.cpp
+  src/replay.cpp
+  src/board_check.cpp
+  src/check.cpp
+  src/cli_checks.cpp
+  src/arm.cpp
+)
 target_link_libraries(heli PRIVATE heli_plant_node heli_estimator_node heli_controller_node heli_monitor heli_foxglove_bridge
                                    heli_qp_file heli_step_metrics heli_node heli_virtual_board heli_gateway CLI11::CLI11)

@@ -2,6 +2,10 @@
 add_library(heli_step_metrics INTERFACE)
 target_include_directories(heli_step_metrics INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
+# Which samples a node acts on (header-only, no dependencies: the firmware uses it too).
+add_library(heli_freshness INTERFACE)
+target_include_directories(heli_freshness INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 # DDS plumbing shared by every node: entities with the topics' QoS, lifecycle, logging, signals.
 add_library(heli_node src/dds.cpp src/node.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

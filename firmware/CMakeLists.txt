@@ -42,7 +42,7 @@ add_compile_options(-Wall -Wextra)
 add_library(heli_fw_core STATIC "${HELI_FIRMWARE_CORE_SOURCE}" "${HELI_PROTOCOL_SOURCE}" common/runtime.cpp common/fault.cpp)
 target_include_directories(heli_fw_core PUBLIC
   core/include "${HELI_ROOT}/protocol/include" "${HELI_ROOT}/controller/include"
-  "${HELI_ROOT}/estimator/include" "${HELI_ROOT}/model/include")
+  "${HELI_ROOT}/estimator/include" "${HELI_ROOT}/model/include" "${HELI_ROOT}/common/include")
 target_include_directories(heli_fw_core SYSTEM PUBLIC "${HELI_EIGEN_INCLUDE_DIR}")
 
 # image(<name> <linker script> sources...): an ELF with a map file, its size report and checks.

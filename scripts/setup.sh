@@ -12,7 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   gcc-arm-none-eabi libnewlib-arm-none-eabi libstdc++-arm-none-eabi-newlib qemu-system-arm
   clang-14 libclang-rt-14-dev
-  gnuplot-nox tmux
+  gnuplot-nox tmux iproute2
 )
 # npm (the Foxglove client of the bridge test): Debian's package, unless a nodejs that bundles npm
 # is already installed (it would conflict with Debian's npm).

@@ -9,11 +9,19 @@ add_custom_command(
   DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/mpc_qps.txt.gz)
 add_custom_target(heli_test_data ALL DEPENDS ${HELI_TEST_DATA_DIR}/mpc_qps.txt)
 
+# Tests over real DDS processes run each in a network namespace of its own (isolated.sh), so
+# parallel tests (or checkouts) cannot cross-talk: heli_test(name ISOLATED libs...).
+set(HELI_ISOLATED ${CMAKE_CURRENT_SOURCE_DIR}/isolated.sh)
 function(heli_test name)
+  cmake_parse_arguments(PARSE_ARGV 1 opt "ISOLATED" "" "")
   add_executable(${name} ${name}.cpp)
-  target_link_libraries(${name} PRIVATE ${ARGN} GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE ${opt_UNPARSED_ARGUMENTS} GTest::gtest_main)
+  if(opt_ISOLATED)
+    set_target_properties(${name} PROPERTIES CROSSCOMPILING_EMULATOR ${HELI_ISOLATED})
+  endif()
   target_compile_definitions(${name} PRIVATE HELI_TEST_DATA_DIR="${HELI_TEST_DATA_DIR}"
-                                             HELI_EXECUTABLE="$<TARGET_FILE:heli>")
+                                             HELI_EXECUTABLE="$<TARGET_FILE:heli>"
+                                             HELI_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} heli_test_data)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
@@ -25,15 +33,15 @@ heli_test(test_model heli_model)
 heli_test(test_mpc heli_qp_file heli_step_metrics)
 heli_test(test_config heli_config)
 heli_test(test_estimators heli_estimator)
-heli_test(test_end_to_end heli_monitor heli_qp_file)
+heli_test(test_end_to_end ISOLATED heli_monitor heli_qp_file)
 add_dependencies(test_end_to_end heli)
-heli_test(test_bad_input heli_node)
+heli_test(test_bad_input ISOLATED heli_node)
 add_dependencies(test_bad_input heli)
 heli_test(test_check heli_monitor heli_qp_file heli_config)
 add_dependencies(test_check heli)
 heli_test(test_no_allocation heli_qp_file heli_estimator)
 heli_test(test_protocol heli_protocol)
-heli_test(test_board_end_to_end heli_monitor)
+heli_test(test_board_end_to_end ISOLATED heli_monitor)
 add_dependencies(test_board_end_to_end heli)
 heli_test(test_firmware_core heli_firmware_core)
 heli_test(test_quadrature heli_firmware_core heli_model)
@@ -49,7 +57,7 @@ add_test(NAME firmware_cross_build
 set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200)
 
 # The live terminal view under tmux (send-keys / capture-pane).
-add_test(NAME monitor_live_view_under_tmux COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)
+add_test(NAME monitor_live_view_under_tmux COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)
 set_tests_properties(monitor_live_view_under_tmux PROPERTIES TIMEOUT 120)
 
 # `heli bridge` against the real Foxglove client: npm installs @foxglove/ws-protocol and the
@@ -60,7 +68,7 @@ add_test(NAME bridge_js_npm_install
          COMMAND bash -c "mkdir -p '${HELI_JS_BRIDGE_DIR}' && cp '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/package.json' '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/check_bridge.mjs' '${HELI_JS_BRIDGE_DIR}/' && cd '${HELI_JS_BRIDGE_DIR}' && npm install --no-audit --no-fund --no-package-lock --loglevel=error")
 set_tests_properties(bridge_js_npm_install PROPERTIES FIXTURES_SETUP heli_js_bridge TIMEOUT 300)
 add_test(NAME bridge_js_foxglove_client
-         COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/run_bridge_check.sh $<TARGET_FILE:heli> ${HELI_JS_BRIDGE_DIR} 18765 71)
+         COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/run_bridge_check.sh $<TARGET_FILE:heli> ${HELI_JS_BRIDGE_DIR} 18765 71)
 set_tests_properties(bridge_js_foxglove_client PROPERTIES FIXTURES_REQUIRED heli_js_bridge TIMEOUT 120)
 
 # MCAP recording and replay, read back with third-party readers from npm (tests/js): the npm
@@ -70,9 +78,9 @@ set(HELI_MCAP_JS ${CMAKE_CURRENT_BINARY_DIR}/mcap_js)
 set(HELI_MCAP_WORK ${CMAKE_CURRENT_BINARY_DIR}/mcap_work)
 add_test(NAME mcap_npm_install COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh setup ${CMAKE_CURRENT_SOURCE_DIR}/js ${HELI_MCAP_JS})
 set_tests_properties(mcap_npm_install PROPERTIES FIXTURES_SETUP heli_mcap_js TIMEOUT 300)
-add_test(NAME mcap_sim_record COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh sim $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/sim 61)
-add_test(NAME mcap_replay COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh replay $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/replay 64)
-add_test(NAME mcap_recorder_killed COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/killed 62 KILL)
-add_test(NAME mcap_recorder_interrupted COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/interrupted 63 INT)
+add_test(NAME mcap_sim_record COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh sim $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/sim 61)
+add_test(NAME mcap_replay COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh replay $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/replay 64)
+add_test(NAME mcap_recorder_killed COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/killed 62 KILL)
+add_test(NAME mcap_recorder_interrupted COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/interrupted 63 INT)
 set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recorder_interrupted
                      PROPERTIES FIXTURES_REQUIRED heli_mcap_js TIMEOUT 120)

@@ -27,15 +27,76 @@ inline double at(const CsvTable& table, const std::string& column, double t) {
   return v;
 }
 
-// Every command within 0..100 % and the 5 %/sample rate limit (float rounding allowed).
-inline void expect_commands_within_limits(const CsvTable& commands) {
-  for (const char* u : {"vm_pitch", "vm_yaw"})
-    for (double v : commands.column(u)) {
-      EXPECT_GE(v, 0.0);
-      EXPECT_LE(v, 100.0);
+// The limits of eq (24) as a run's config sets them.
+struct Limits {
+  double u_min[2] = {0, 0}, u_max[2] = {100, 100}, du_max[2] = {5, 5};
+};
+
+// Every command within [u_min, u_max] and the rate limit du_max of u(k-1), exactly: the
+// controller projects its commands, so not even rounding may step outside. u(k-1) is the
+// recorded u_prev where there is one (host commands), else the previous row (board telemetry,
+// checked in the board's single precision).
+inline void expect_commands_within_limits(const CsvTable& commands, const Limits& limits = {}) {
+  const char* u[] = {"vm_pitch", "vm_yaw"};
+  const char* du[] = {"du_pitch", "du_yaw"};
+  const char* u_prev[] = {"u_prev_0", "u_prev_1"};
+  for (int i = 0; i < 2; ++i) {
+    const auto& values = commands.column(u[i]);
+    for (std::size_t r = 0; r < commands.rows(); ++r) {
+      const double v = values[r];
+      EXPECT_TRUE(v >= limits.u_min[i] && v <= limits.u_max[i]) << u[i] << " = " << v << " at row " << r;
+      EXPECT_LE(std::abs(commands.column(du[i])[r]), limits.du_max[i]) << du[i] << " at row " << r;
+      const bool recorded = commands.has(u_prev[i]);
+      if (!recorded && r == 0) continue;
+      if (recorded) {
+        const double before = commands.column(u_prev[i])[r];
+        EXPECT_TRUE(v >= before - limits.du_max[i] && v <= before + limits.du_max[i])
+            << u[i] << " = " << v << " from " << before << " at row " << r;
+        continue;
+      }
+      // The board computes in single precision: its guarantee holds in float arithmetic.
+      const float now = float(v), before = float(values[r - 1]), du_max = float(limits.du_max[i]);
+      EXPECT_TRUE(now >= before - du_max && now <= before + du_max && std::abs(now - before) <= du_max)
+          << u[i] << " = " << now << " from " << before << " at row " << r;
     }
-  for (const char* du : {"du_pitch", "du_yaw"})
-    for (double v : commands.column(du)) EXPECT_LE(std::abs(v), 5.0 + 1e-4);
+  }
+}
+
+// The constrained scenario and tuning of tests/data/constrained.
+inline const std::string kConstrainedDir = HELI_TEST_SOURCE_DIR "/data/constrained";
+inline Limits constrained_limits() { return {{0, 0}, {50, 30}, {5, 5}}; }
+
+// A run of the constrained scenario: every bound of eq (24) was reached (within 1e-9: the
+// projection puts the command on it) on both axes, and every set-point was reached by the end
+// of its step, within `tolerance` rad (`outputs`: truth or measurements, with theta and psi by
+// stamp).
+inline void expect_constrained_run(const CsvTable& commands, const CsvTable& outputs, double tolerance) {
+  const Limits l = constrained_limits();
+  expect_commands_within_limits(commands, l);
+  const char* u[] = {"vm_pitch", "vm_yaw"};
+  const char* du[] = {"du_pitch", "du_yaw"};
+  for (int i = 0; i < 2; ++i) {
+    int at_min = 0, at_max = 0, rising = 0, falling = 0;
+    for (double v : commands.column(u[i])) {
+      at_min += std::abs(v - l.u_min[i]) <= 1e-9;
+      at_max += std::abs(v - l.u_max[i]) <= 1e-9;
+    }
+    for (double v : commands.column(du[i])) {
+      rising += v >= l.du_max[i] - 1e-6;
+      falling += v <= -l.du_max[i] + 1e-6;
+    }
+    EXPECT_GT(at_min, 0) << u[i] << " never at its lower bound";
+    EXPECT_GT(at_max, 0) << u[i] << " never at its upper bound";
+    EXPECT_GT(rising, 0) << u[i] << " never at its rate limit upwards";
+    EXPECT_GT(falling, 0) << u[i] << " never at its rate limit downwards";
+  }
+  // The end of each step of tests/data/constrained/scenario.yaml, and where it should be.
+  const double ends[][3] = {{11.95, 0.45, 0}, {21.95, 0.45, 1.5}, {31.95, -0.4, 1.5},
+                            {41.95, -0.4, -1.0}, {51.95, 0.3, 0.5}, {60.0, 0, 0}};
+  for (const auto& [t, theta, psi] : ends) {
+    EXPECT_LT(std::abs(at(outputs, "theta", t) - theta), tolerance) << "theta at t = " << t;
+    EXPECT_LT(std::abs(at(outputs, "psi", t) - psi), tolerance) << "psi at t = " << t;
+  }
 }
 
 // `heli check RUN`: every decision recorded in RUN/actuator_command.csv re-solved from the

@@ -57,6 +57,28 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/run/actuator_command.csv")) << "the host controller ran";
 }
 
+// The constrained scenario through the virtual board, in both modes: no failsafe (the board's
+// state never 3), every bound reached exactly, every set-point reached: to 0.01 rad with the MPC
+// on board, to 0.02 rad from the host, whose commands take effect one board tick later (a
+// transport delay the MPC's model does not have).
+void fly_constrained_on_the_board(const std::string& mode, int domain) {
+  const std::string dir = test::make_test_dir("vb-constrained-" + mode);
+  const std::string config = domain_config(dir, domain, Process::slurp(test::kConstrainedDir + "/config.yaml"));
+  Process sim({"sim", "--rig", "virtual", "--mode", mode, "--speed", "2", "--config", config, "--scenario",
+               test::kConstrainedDir + "/scenario.yaml", "--record", dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(150));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable measured = CsvTable::read(dir + "/run/measurement.csv");
+  EXPECT_EQ(measured.rows(), 1201u);
+  const std::string commands = mode == "host" ? "actuator_command" : "board_telemetry";
+  test::expect_constrained_run(CsvTable::read(dir + "/run/" + commands + ".csv"), measured, mode == "host" ? 0.02 : 0.01);
+  for (double state : CsvTable::read(dir + "/run/link_status.csv").column("board_state")) EXPECT_NE(state, 3.0);
+}
+
+TEST(BoardEndToEnd, ConstrainedScenarioInHostControlMode) { fly_constrained_on_the_board("host", 55); }
+TEST(BoardEndToEnd, ConstrainedScenarioWithTheMpcOnBoard) { fly_constrained_on_the_board("onboard", 56); }
+
 TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects) {
   const std::string dir = test::make_test_dir("vb-unplug");
   const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 7\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");

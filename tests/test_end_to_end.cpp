@@ -47,6 +47,21 @@ TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   EXPECT_NE(sim.out().find(table), std::string::npos) << table;
 }
 
+TEST(EndToEnd, ConstrainedScenarioBindsEveryBoundWithNoFailsafeAndReachesEverySetpoint) {
+  const std::string dir = test::make_test_dir("constrained");
+  const std::string config = domain_config(dir, 47, Process::slurp(test::kConstrainedDir + "/config.yaml"));
+  Process sim({"sim", "--config", config, "--scenario", test::kConstrainedDir + "/scenario.yaml", "--record", dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  test::expect_constrained_run(CsvTable::read(dir + "/run/actuator_command.csv"), truth, 0.005);
+  for (double failsafe : truth.column("failsafe")) ASSERT_EQ(failsafe, 0.0);
+  // The plant, which saturates and slews like the real motors, had nothing to clip or refuse.
+  EXPECT_EQ(truth.column("commands_clipped").back(), 0.0);
+  EXPECT_EQ(truth.column("commands_rejected").back(), 0.0);
+}
+
 TEST(EndToEnd, TheReportRejectsAFolderThatIsNotARun) {
   const std::string dir = test::make_test_dir("report");
   Process report({"report", dir}, dir, "report");

@@ -35,6 +35,9 @@ class ScriptedBoard : public Board {
   std::size_t uart_write(const std::uint8_t* data, std::size_t length) override {
     if (refuse_writes) return 0;  // a full transmit buffer
     tx.insert(tx.end(), data, data + length);
+    proto::Message m;
+    for (std::size_t i = 0; i < length; ++i)
+      if (tap.push(data[i], m) && m.id == proto::MsgId::measurement) last_measured_k = m.measurement.k;
     return length;
   }
   Counters counters() override { return board_counters; }
@@ -59,10 +62,12 @@ class ScriptedBoard : public Board {
     m.id = id;
     send(m);
   }
-  void command(float pitch, float yaw) {
+  // A host command answers the board's latest measurement, as the gateway's do.
+  void command(float pitch, float yaw) { command_for(last_measured_k, pitch, yaw); }
+  void command_for(std::uint32_t k, float pitch, float yaw) {
     proto::Message m;
     m.id = proto::MsgId::motor_command;
-    m.motor_command = {0, pitch, yaw};
+    m.motor_command = {k, pitch, yaw};
     send(m);
   }
   // Every message the board sent since the last call.
@@ -84,6 +89,8 @@ class ScriptedBoard : public Board {
   bool refuse_writes = false;
   Counters board_counters;
   proto::FrameDecoder decoder;
+  proto::FrameDecoder tap;  // what the board wrote, for the k of its latest measurement
+  std::uint32_t last_measured_k = 0;
 };
 
 class FirmwareCore : public ::testing::Test {
@@ -147,6 +154,27 @@ TEST_F(FirmwareCore, MotorTestStartsAtZeroAndHoldsEachMotorAtItsLimit) {
   for (int tick = 1; tick <= 4; ++tick) firmware.step(board);  // commands stop: the link times out
   EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
   EXPECT_EQ(board.motors[0], 0.0f);
+}
+
+TEST_F(FirmwareCore, StaleAndFutureCommandsAreRefusedAndDoNotKeepTheLinkAlive) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  const std::uint32_t answered = board.last_measured_k;
+  board.command(30, 4);
+  firmware.step(board);
+  const float applied = board.motors[0];
+  // A flood of commands with forged k: far in the future, long past, and repeating the one in
+  // force. None moves the motors, and none holds off the link timeout.
+  for (int tick = 1; tick <= 4; ++tick) {
+    board.command_for(board.last_measured_k + 1000000, 90, 90);
+    board.command_for(2000000000u, 90, 90);
+    board.command_for(answered, 90, 90);
+    firmware.step(board);
+    EXPECT_EQ(board.motors[0], tick < 4 ? applied : 0.0f) << "tick " << tick;
+  }
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+  EXPECT_EQ(firmware.commands_refused(), 12u);
 }
 
 TEST_F(FirmwareCore, LinkLossInHostControlEndsInFailsafeAfterExactlyTheTimeout) {

@@ -85,10 +85,11 @@ class Link {
     m.arm.mode = mode;
     send(m);
   }
+  // A command answers the board's latest measurement: the board refuses any other k.
   void command(float pitch, float yaw) {
     proto::Message m;
     m.id = proto::MsgId::motor_command;
-    m.motor_command = {k_++, pitch, yaw};
+    m.motor_command = {measurement.k, pitch, yaw};
     send(m);
   }
 
@@ -120,7 +121,6 @@ class Link {
   int fd_ = -1;
   proto::FrameDecoder decoder_;
   std::uint16_t seq_ = 0;
-  std::uint32_t k_ = 0;
 };
 
 enum class Result { pass, fail, warn, skip, not_run };

@@ -14,6 +14,7 @@
 #include "heli/monitor/foxglove_bridge.hpp"
 #include "heli/monitor/monitor_node.hpp"
 #include "heli/plant/plant_node.hpp"
+#include "arm.hpp"
 #include "board_check.hpp"
 #include "check.hpp"
 #include "cli_checks.hpp"
@@ -127,6 +128,14 @@ int main(int argc, char** argv) {
   setpoint->add_option("--theta", theta, "pitch set-point, rad")->required();
   setpoint->add_option("--psi", psi, "yaw set-point, rad")->required();
   setpoint->add_option("--at", at, "in force from this time of the run, s (default: at once)");
+
+  double arm_timeout = 5;
+  auto* arm = app.add_subcommand("arm", "re-arm the plant or the board after a failsafe or a disarm (acknowledged)");
+  add_common(arm, common);
+  arm->add_option("--timeout", arm_timeout, "s to wait for the plant's or gateway's answer")->check(CLI::Range(0.1, 60.0));
+  auto* disarm = app.add_subcommand("disarm", "turn the motors of the plant or the board off (acknowledged)");
+  add_common(disarm, common);
+  disarm->add_option("--timeout", arm_timeout, "s to wait for the plant's or gateway's answer")->check(CLI::Range(0.1, 60.0));
 
   auto* monitor = app.add_subcommand("monitor", "show every topic live (like top) and optionally record them (CSV and MCAP)");
   heli::MonitorOptions monitor_options;
@@ -259,6 +268,7 @@ int main(int argc, char** argv) {
       return heli::run_sim(sim_options, c, scenario);
     }
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
+    if (*arm || *disarm) return heli::send_arm_request(c, bool(*arm), arm_timeout);
     heli::install_stop_handlers();
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <csignal>
+#include <random>
 
 namespace heli {
 namespace {
@@ -27,6 +28,13 @@ std::shared_ptr<spdlog::logger> node_logger(const std::string& node) {
 
 double wall_seconds() {
   return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
+
+std::uint32_t new_epoch() {
+  std::random_device entropy;
+  std::uint32_t epoch = 0;
+  while (epoch == 0) epoch = entropy();
+  return epoch;
 }
 
 NodeLifecycle::NodeLifecycle(Participant& participant, std::string node,

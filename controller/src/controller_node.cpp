@@ -4,6 +4,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/controller/incremental_mpc.hpp"
 #include "heli/controller/setpoint_intake.hpp"
@@ -19,6 +20,7 @@ class ControllerNode {
   ControllerNode(const Config& config, const ControllerNodeOptions& options)
       : config_(config),
         options_(options),
+        estimates_(std::uint32_t(std::ceil(config.estimate_timeout / config.mpc.Ts)) + 1, config.estimate_timeout),
         node_(config.domain, "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
@@ -27,8 +29,6 @@ class ControllerNode {
         ack_writer_(node_.dds.writer<msg::SetpointAck>()) {
     if (!mpc_.configure(controller_model(config), config.mpc))
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
-    const MotorSignals trim = trim_inputs(config.model);
-    u_prev_ << trim.pitch, trim.yaw;
   }
 
   int run() {
@@ -85,14 +85,17 @@ class ControllerNode {
       node_.log->error("estimate k={} is not finite: no command for it", e.k());
       return;
     }
-    if (have_previous_ && e.k() <= last_k_) return;  // older than what was already answered
+    const Mpc::Input applied(e.u_applied()[0], e.u_applied()[1]);
+    if (!applied.allFinite()) {
+      node_.log->error("estimate k={}: applied signal is not finite: no command for it", e.k());
+      return;
+    }
+    const Eigen::Matrix<double, kStates, 1> state(x[0], x[1], x[2], x[3]);
+    if (!admit(e, state)) return;
     last_estimate_wall_ = wall_seconds();
-    if (node_.lifecycle.state() != NodeStateValue::running)
-      node_.lifecycle.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()));
+    follow_applied(applied, e.k());
 
     const auto started = std::chrono::steady_clock::now();
-    Eigen::Matrix<double, kStates, 1> state(x[0], x[1], x[2], x[3]);
-    if (!have_previous_) x_prev_ = state;  // at rest before the first sample: dx = 0
     Mpc::IncrementalState xi;
     xi << state - x_prev_, state.head<kOutputs>();  // x_i(k) = [x(k) - x(k-1); y(k)]
     const SetpointSchedule::Entry& sp = schedule_.at(e.stamp());
@@ -105,8 +108,38 @@ class ControllerNode {
       node_.log->warn("k={}: QP {} after {} iterations: holding u(k-1)", e.k(), to_string(step.status), step.iterations);
     u_prev_ = step.u;
     x_prev_ = state;
-    last_k_ = e.k();
-    have_previous_ = true;
+  }
+
+  // Answers only the next estimates of the stream it follows; a forged, stale or foreign one is
+  // ignored. The first estimate, or one after a silence (a restarted plant, a frozen
+  // controller), starts afresh: at rest (dx = 0) and from the signal the plant applies.
+  bool admit(const msg::StateEstimate& e, const Eigen::Matrix<double, kStates, 1>& state) {
+    const SampleStream::Verdict v = estimates_.admit(e.epoch(), e.k(), wall_seconds());
+    if (v == SampleStream::Verdict::next) return true;
+    if (v == SampleStream::Verdict::resync) {
+      x_prev_ = state;
+      u_prev_ = Mpc::Input(e.u_applied()[0], e.u_applied()[1]).cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
+      node_.lifecycle.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()) +
+                                                       " of epoch " + std::to_string(e.epoch()));
+      return true;
+    }
+    if (estimates_.rejected() <= 10 || estimates_.rejected() % 1000 == 0)
+      node_.log->error("ignored estimate k={} epoch {}: {} ({} ignored so far)", e.k(), e.epoch(), to_string(v),
+                       estimates_.rejected());
+    return false;
+  }
+
+  // u(k-1) is this controller's last command while the plant follows it. When the plant applied
+  // something else, further than one rate limit away (re-armed from 0 after a failsafe, or
+  // commanded by another controller), the controller continues from what was applied: its
+  // next move then stays within the rate limit of the real motor signal (bumpless).
+  void follow_applied(const Mpc::Input& applied, std::uint32_t k) {
+    const Mpc::Input off = (applied - u_prev_).cwiseAbs();
+    const auto& du_max = mpc_.limits().du_max;
+    if ((off.array() <= du_max.array()).all()) return;
+    node_.log->warn("k={}: the plant applied ({}, {}) %, not u(k-1) = ({}, {}) %: continuing from the applied signal", k,
+                    applied(0), applied(1), u_prev_(0), u_prev_(1));
+    u_prev_ = applied.cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
   }
 
   void publish(const msg::StateEstimate& e, const Mpc::IncrementalState& xi, const Mpc::Output& ysp,
@@ -114,6 +147,7 @@ class ControllerNode {
     const bool held = step.status != QpStatus::optimal;
     msg::ActuatorCommand c;
     c.k(e.k());
+    c.epoch(e.epoch());
     c.stamp(e.stamp());
     c.vm_pitch(step.u(0));
     c.vm_yaw(step.u(1));
@@ -151,10 +185,9 @@ class ControllerNode {
   ControllerNodeOptions options_;
   Mpc mpc_;
   SetpointSchedule schedule_;
-  Mpc::Input u_prev_;
+  Mpc::Input u_prev_ = Mpc::Input::Zero();
   Eigen::Matrix<double, kStates, 1> x_prev_ = Eigen::Matrix<double, kStates, 1>::Zero();
-  std::uint32_t last_k_ = 0;
-  bool have_previous_ = false;
+  SampleStream estimates_;
   double last_estimate_wall_ = 0;
   NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <mutex>
 
+#include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/estimator/estimators.hpp"
 
@@ -37,6 +38,9 @@ class StateEstimator {
     return kind_ == EstimatorKind::kalman ? kalman_.update(y, u_applied) : derivative_.update(y);
   }
 
+  // The next update starts from the measurement, as at the very first one.
+  void restart() { started_ = false; }
+
   const char* name() const { return kind_ == EstimatorKind::kalman ? "Kalman filter" : "derivative filter"; }
 
  private:
@@ -52,6 +56,7 @@ class EstimatorNode {
       : config_(config),
         options_(options),
         estimator_(config),
+        measurements_(std::uint32_t(std::ceil(config.estimate_timeout / config.mpc.Ts)) + 1, config.estimate_timeout),
         node_(config.domain, "estimator"),
         measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
         estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {
@@ -88,12 +93,12 @@ class EstimatorNode {
       node_.log->error("measurement k={} is not finite (theta {}, psi {}): no estimate for it", m.k(), m.theta(), m.psi());
       return;
     }
-    if (node_.lifecycle.state() != NodeStateValue::running)
-      node_.lifecycle.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()));
+    if (!admit(m)) return;
     last_measurement_wall_ = wall_seconds();
     const Estimate<double>& e = estimator_.update(Output(m.theta(), m.psi()), Input(m.vm_pitch(), m.vm_yaw()));
     msg::StateEstimate out;
     out.k(m.k());
+    out.epoch(m.epoch());
     out.stamp(m.stamp());
     out.theta(e.x(0));
     out.psi(e.x(1));
@@ -101,7 +106,27 @@ class EstimatorNode {
     out.psi_dot(e.x(3));
     out.innovation_theta(e.innovation(0));
     out.innovation_psi(e.innovation(1));
+    out.u_applied()[0] = m.vm_pitch();
+    out.u_applied()[1] = m.vm_yaw();
     estimate_writer_.write(out);
+  }
+
+  // Only the plant's next measurements go into the filter: a forged or stale one would corrupt
+  // the estimate. A new epoch (a restarted plant) or a gap restarts the filter from the
+  // measurement.
+  bool admit(const msg::Measurement& m) {
+    const SampleStream::Verdict v = measurements_.admit(m.epoch(), m.k(), wall_seconds());
+    if (v == SampleStream::Verdict::next) return true;
+    if (v == SampleStream::Verdict::resync) {
+      estimator_.restart();
+      node_.lifecycle.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()) +
+                                                       " of epoch " + std::to_string(m.epoch()));
+      return true;
+    }
+    if (measurements_.rejected() <= 10 || measurements_.rejected() % 1000 == 0)
+      node_.log->error("ignored measurement k={} epoch {}: {} ({} ignored so far)", m.k(), m.epoch(), to_string(v),
+                       measurements_.rejected());
+    return false;
   }
 
   // Stale state must not reach the controller: when measurements stop, so do the estimates
@@ -113,6 +138,7 @@ class EstimatorNode {
   const Config& config_;
   EstimatorNodeOptions options_;
   StateEstimator estimator_;
+  SampleStream measurements_;
   NodeContext node_;
   Reader<msg::Measurement> measurement_reader_;
   Writer<msg::StateEstimate> estimate_writer_;

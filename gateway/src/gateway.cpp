@@ -33,7 +33,9 @@ class Gateway {
         telemetry_writer_(node_.dds.writer<msg::BoardTelemetry>()),
         link_writer_(node_.dds.writer<msg::LinkStatus>()),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
-        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)) {
+        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
+        arm_reader_(node_.dds.reader<msg::ArmRequest>(ReaderHistory::all)),
+        arm_reply_writer_(node_.dds.writer<msg::ArmReply>()) {
     publish_latency_.reserve(1 << 16);
     if (options.mode == proto::Mode::onboard_mpc) ack_writer_.emplace(node_.dds.writer<msg::SetpointAck>());
   }
@@ -56,11 +58,10 @@ class Gateway {
       return 1;
     }
     arm();
-    node_.lifecycle.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " + options_.port);
-    last_command_wall_ = wall_seconds();
     double last_heartbeat = 0, last_link_status = 0;
     while (!stop_requested() && !finished()) {
       service_serial(0.002);
+      handle_arm_requests();
       if (host) forward_commands();
       else forward_setpoints();
       const double now = wall_seconds();
@@ -103,6 +104,8 @@ class Gateway {
     return options_.duration > 0 && armed_at_k_ >= 0 && (last_k_ - armed_at_k_) * config_.mpc.Ts >= options_.duration - 1e-9;
   }
 
+  // The first arming starts the run's clock (k = 0 at the board's next sample) and its epoch;
+  // a re-arming continues both, so the estimator and controller carry on without a restart.
   void arm() {
     send_simple(proto::MsgId::disarm);  // clears a failsafe left from before
     proto::Message m;
@@ -110,7 +113,36 @@ class Gateway {
     m.arm.mode = options_.mode;
     send(m);
     armed_ = true;
-    armed_at_k_ = -1;
+    if (epoch_ == 0) epoch_ = new_epoch();
+    last_command_wall_ = wall_seconds();
+    const bool host = options_.mode == proto::Mode::host_control;
+    node_.lifecycle.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " +
+                                                     options_.port + ", epoch " + std::to_string(epoch_));
+  }
+
+  // `heli arm` re-arms the board (after a failsafe, or a disarm); `heli disarm` turns its motors off.
+  void handle_arm_requests() {
+    msg::ArmRequest r;
+    while (arm_reader_.take(r)) {
+      msg::ArmReply reply;
+      reply.id(r.id());
+      reply.node("gateway");
+      const bool connected = fd_ >= 0;
+      reply.accepted(connected);
+      if (!connected) {
+        reply.detail("the serial link to the board is down");
+      } else if (r.arm()) {
+        arm();
+        reply.detail("arm sent to the board, epoch " + std::to_string(epoch_));
+      } else {
+        send_simple(proto::MsgId::disarm);
+        armed_ = false;
+        node_.lifecycle.set(NodeStateValue::failsafe, "disarmed by the operator");
+        reply.detail("disarm sent to the board");
+      }
+      reply.armed(armed_);
+      arm_reply_writer_.write(reply);
+    }
   }
 
   // Opens the device when it is closed (retrying), then reads and handles what arrived.
@@ -164,6 +196,7 @@ class Gateway {
         if (armed_at_k_ < 0) armed_at_k_ = last_k_;
         msg::Measurement out;
         out.k(std::uint32_t(last_k_ - armed_at_k_));
+        out.epoch(epoch_);
         out.stamp((last_k_ - armed_at_k_) * config_.mpc.Ts);
         out.theta(m.measurement.theta);
         out.psi(m.measurement.psi);
@@ -217,6 +250,11 @@ class Gateway {
   void forward_commands() {
     msg::ActuatorCommand c;
     while (command_reader_.take(c)) {
+      if (c.epoch() != epoch_) {
+        if (++foreign_commands_ <= 10)
+          node_.log->error("ignored command k={} of epoch {}: the board's epoch is {}", c.k(), c.epoch(), epoch_);
+        continue;
+      }
       last_command_wall_ = wall_seconds();
       if (!armed_) continue;
       proto::Message m;
@@ -289,6 +327,8 @@ class Gateway {
   std::uint32_t board_frames_bad_ = 0;
   std::uint32_t reported_faults_ = 0;
   bool armed_ = false;
+  std::uint32_t epoch_ = 0;
+  std::uint32_t foreign_commands_ = 0;
   long armed_at_k_ = -1, last_k_ = 0;
   double last_command_wall_ = 0;
   SetpointSchedule schedule_;
@@ -301,6 +341,8 @@ class Gateway {
   Writer<msg::LinkStatus> link_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
   Reader<msg::SetPoint> setpoint_reader_;
+  Reader<msg::ArmRequest> arm_reader_;
+  Writer<msg::ArmReply> arm_reply_writer_;
   // On-board MPC only: the board's set-points are taken here, so the answers come from here.
   std::optional<Writer<msg::SetpointAck>> ack_writer_;
 };

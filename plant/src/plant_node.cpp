@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/plant/bullet_rig.hpp"
 #include "heli/plant/rig_io.hpp"
@@ -18,19 +19,29 @@ std::string join(const std::vector<std::string>& names) {
   return s;
 }
 
+// A command this far outside [u_min, u_max] (%) is a fault, not rounding: refused, not saturated.
+constexpr double kBoundTolerance = 1e-6;
+// Clipping by less than this (%) is rounding, not worth counting.
+constexpr double kClipTolerance = 1e-9;
+
 class PlantNode {
  public:
   PlantNode(const Config& config, const PlantNodeOptions& options)
       : config_(config),
         options_(options),
+        limits_(actuator_limits<double>(config.mpc)),
         rig_(config.plant.params, config.plant.rig, config.plant.initial),
         encoders_(config.plant.encoder_counts, config.plant.noise_std, config.plant.seed),
         motors_(config.plant.motor_lag, trim_inputs(config.plant.params)),
         command_(motors_.applied()),
+        command_window_(std::uint32_t(std::floor(config.command_timeout / config.mpc.Ts + 1e-9))),
+        epoch_(new_epoch()),
         node_(config.domain, "plant"),
         measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
         truth_writer_(node_.dds.writer<msg::PlantTruth>()),
-        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)) {
+        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
+        arm_reader_(node_.dds.reader<msg::ArmRequest>(ReaderHistory::all)),
+        arm_reply_writer_(node_.dds.writer<msg::ArmReply>()) {
     command_reader_.notify(waiter_);
     latencies_.reserve(std::size_t(options.duration / config.mpc.Ts) + 2);
   }
@@ -41,17 +52,19 @@ class PlantNode {
     const int samples = int(std::lround(options_.duration / Ts));
     node_.lifecycle.set(NodeStateValue::running, std::string(options_.lockstep ? "lockstep" : "real time") +
                                                 ", " + std::to_string(samples) + " samples of " +
-                                                std::to_string(Ts) + " s");
+                                                std::to_string(Ts) + " s, epoch " + std::to_string(epoch_));
     start_wall_ = wall_seconds();
     MotorSignals applied_over_last = motors_.applied();
     int flown = 0;
-    for (int k = 0; k <= samples && !stop_requested(); ++k, ++flown) {
-      const double t = k * Ts;
+    for (k_ = 0; int(k_) <= samples && !stop_requested(); ++k_, ++flown) {
+      const double t = k_ * Ts;
       const RigState x = rig_.state();
-      publish_measurement(k, t, x, applied_over_last);
-      const double latency = await_command(k);
+      keep_real_time();
+      publish_measurement(t, x, applied_over_last);
+      handle_arm_requests(t);
+      const double latency = await_command();
       check_failsafe(t);
-      publish_truth(k, t, x, latency);
+      publish_truth(t, x, latency);
       applied_over_last = advance_one_sample();
     }
     finish(flown, flown == samples + 1);
@@ -70,9 +83,20 @@ class PlantNode {
     return ok;
   }
 
-  void publish_measurement(int k, double t, const RigState& x, const MotorSignals& applied) {
+  // Real time: a plant that fell more than a sample behind its clock (it was frozen, or the
+  // machine stalled) restarts its clock from now instead of racing through the missed samples.
+  void keep_real_time() {
+    if (options_.lockstep) return;
+    const double late = wall_seconds() - (start_wall_ + k_ * config_.mpc.Ts);
+    if (late <= config_.mpc.Ts) return;
+    start_wall_ += late;
+    node_.log->warn("k={}: {:.0f} ms behind real time: clock restarted from now", k_, late * 1e3);
+  }
+
+  void publish_measurement(double t, const RigState& x, const MotorSignals& applied) {
     msg::Measurement m;
-    m.k(k);
+    m.k(k_);
+    m.epoch(epoch_);
     m.stamp(t);
     m.theta(encoders_.read(x.theta));
     m.psi(encoders_.read(x.psi));
@@ -82,21 +106,23 @@ class PlantNode {
     measurement_writer_.write(m);
   }
 
-  // Takes commands until the one for sample k arrives (lockstep) or the sample's wall-clock slot
-  // ends (real time, and lockstep once commands have stopped). Returns the latency of command k
+  // Takes commands until the one for this sample arrives (lockstep) or the sample's wall-clock
+  // slot ends (real time). Lockstep with the motors off does not wait at all: nothing is flown,
+  // so a dead controller costs at most one timeout. Returns the latency of this sample's command
   // (s), or -1 if it did not come.
-  double await_command(int k) {
-    const bool pace_by_clock = !options_.lockstep || failsafe_;
-    const double slot_end = pace_by_clock ? start_wall_ + (k + 1) * config_.mpc.Ts
-                                          : published_at_ + config_.command_timeout;
+  double await_command() {
+    const double slot_end = !options_.lockstep ? start_wall_ + (k_ + 1) * config_.mpc.Ts
+                            : armed_           ? published_at_ + config_.command_timeout
+                                               : published_at_;
+    in_force_at_start_ = command_;
     double latency = -1;
     for (;;) {
       msg::ActuatorCommand c;
       while (command_reader_.take(c)) {
         if (!accept(c)) continue;
-        if (int(c.k()) == k && latency < 0) latency = wall_seconds() - published_at_;
+        if (c.k() == k_ && latency < 0) latency = wall_seconds() - published_at_;
       }
-      if (latency >= 0 && !pace_by_clock) break;
+      if (latency >= 0 && options_.lockstep) break;
       const double remaining = slot_end - wall_seconds();
       if (remaining <= 0 || stop_requested()) break;
       waiter_.wait(std::min(remaining, 0.02));
@@ -105,48 +131,103 @@ class PlantNode {
     return latency;
   }
 
+  // A command is acceptable if it answers one of this plant's measurements younger than the
+  // command timeout (a real-time command may come a sample late), newer than
+  // the command in force, and is finite and within the bounds (to rounding). It is then
+  // saturated and rate-limited against the signal in force when the sample began, as the
+  // motors would, and what was clipped is counted.
   bool accept(const msg::ActuatorCommand& c) {
-    const double lo[2] = {config_.mpc.u_min[0], config_.mpc.u_min[1]};
-    const double hi[2] = {config_.mpc.u_max[0], config_.mpc.u_max[1]};
-    const double u[2] = {c.vm_pitch(), c.vm_yaw()};
-    for (int i = 0; i < 2; ++i) {
-      if (!std::isfinite(u[i]) || u[i] < lo[i] || u[i] > hi[i]) {
-        node_.log->error("rejected command k={}: {} = {} outside [{}, {}] %", c.k(), i == 0 ? "vm_pitch" : "vm_yaw",
-                    u[i], lo[i], hi[i]);
-        return false;
-      }
+    const char* why = refusal(c);
+    if (why != nullptr) {
+      ++rejected_;
+      if (rejected_ <= 10 || rejected_ % 1000 == 0)
+        node_.log->error("refused command k={} epoch {} (vm_pitch {}, vm_yaw {}) at k={}: {} ({} refused so far)",
+                         c.k(), c.epoch(), c.vm_pitch(), c.vm_yaw(), k_, why, rejected_);
+      return false;
     }
-    command_ = {u[0], u[1]};
-    last_command_sample_ = int(c.k());
+    const ActuatorLimits<double>::Input wanted(c.vm_pitch(), c.vm_yaw()),
+        before(in_force_at_start_.pitch, in_force_at_start_.yaw);
+    const ActuatorLimits<double>::Input u = limits_.rate_limit(wanted, before);
+    if ((u - wanted).cwiseAbs().maxCoeff() > kClipTolerance && ++clipped_ <= 10)
+      node_.log->warn("command k={} clipped to the limits: ({}, {}) -> ({}, {}) %", c.k(), wanted(0), wanted(1), u(0), u(1));
+    last_command_k_ = c.k();
+    last_acceptable_at_ = k_;
+    if (!armed_) return true;  // fresh, but the motors stay off until re-armed
+    command_ = {u(0), u(1)};
     return true;
   }
 
-  // Motors off, latched, once no command has arrived for command_timeout of rig time.
-  void check_failsafe(double t) {
-    if (failsafe_) return;
-    const double last = last_command_sample_ < 0 ? 0.0 : last_command_sample_ * config_.mpc.Ts;
-    const double silence = t - last;
-    if (silence < config_.command_timeout - 1e-9) return;
-    failsafe_ = true;
-    motors_.cut();
-    node_.lifecycle.set(NodeStateValue::failsafe, "no command for " + std::to_string(int(std::lround(silence * 1000))) +
-                                                 " ms (limit " + std::to_string(int(std::lround(config_.command_timeout * 1000))) +
-                                                 " ms) at t = " + std::to_string(t) + " s: motors off");
+  const char* refusal(const msg::ActuatorCommand& c) const {
+    if (!answers_recent(epoch_, k_, c.epoch(), c.k(), command_window_))
+      return c.epoch() != epoch_ ? "another epoch" : c.k() > k_ ? "k in the future" : "stale k";
+    if (last_command_k_ >= 0 && c.k() <= std::uint32_t(last_command_k_)) return "not newer than the command in force";
+    const double u[2] = {c.vm_pitch(), c.vm_yaw()};
+    for (int i = 0; i < kInputs; ++i) {
+      if (!std::isfinite(u[i])) return "not finite";
+      if (u[i] < limits_.u_min(i) - kBoundTolerance || u[i] > limits_.u_max(i) + kBoundTolerance)
+        return "outside the bounds";
+    }
+    return nullptr;
   }
 
-  void publish_truth(int k, double t, const RigState& x, double latency) {
+  // Motors off, latched until re-armed, once no acceptable command has arrived for
+  // command_timeout of the plant's own clock.
+  void check_failsafe(double t) {
+    if (!armed_) return;
+    const double silence = (k_ - last_acceptable_at_) * config_.mpc.Ts;
+    if (silence < config_.command_timeout - 1e-9) return;
+    motors_off("no acceptable command for " + std::to_string(int(std::lround(silence * 1000))) + " ms (limit " +
+               std::to_string(int(std::lround(config_.command_timeout * 1000))) + " ms) at t = " + std::to_string(t) +
+               " s: motors off until `heli arm`");
+  }
+
+  void motors_off(const std::string& why) {
+    armed_ = false;
+    motors_.cut();
+    command_ = {0, 0};
+    node_.lifecycle.set(NodeStateValue::failsafe, why);
+  }
+
+  // `heli arm` after a failsafe: the motors start again from 0 through the rate limit, and the
+  // controller has one command timeout to answer. `heli disarm`: motors off.
+  void handle_arm_requests(double t) {
+    msg::ArmRequest r;
+    while (arm_reader_.take(r)) {
+      msg::ArmReply reply;
+      reply.id(r.id());
+      reply.node("plant");
+      reply.accepted(true);
+      if (r.arm() && !armed_) {
+        armed_ = true;
+        last_acceptable_at_ = k_;
+        node_.lifecycle.set(NodeStateValue::running, "re-armed at t = " + std::to_string(t) + " s");
+        reply.detail("armed at t = " + std::to_string(t) + " s");
+      } else if (!r.arm() && armed_) {
+        motors_off("disarmed at t = " + std::to_string(t) + " s");
+        reply.detail("disarmed at t = " + std::to_string(t) + " s");
+      } else {
+        reply.detail(armed_ ? "already armed" : "already disarmed");
+      }
+      reply.armed(armed_);
+      arm_reply_writer_.write(reply);
+    }
+  }
+
+  void publish_truth(double t, const RigState& x, double latency) {
     msg::PlantTruth truth;
-    truth.k(k);
+    truth.k(k_);
     truth.stamp(t);
     truth.theta(x.theta);
     truth.psi(x.psi);
     truth.theta_dot(x.theta_dot);
     truth.psi_dot(x.psi_dot);
-    const MotorSignals u = failsafe_ ? MotorSignals{0, 0} : command_;
-    truth.vm_pitch(u.pitch);
-    truth.vm_yaw(u.yaw);
-    truth.failsafe(failsafe_);
+    truth.vm_pitch(command_.pitch);
+    truth.vm_yaw(command_.yaw);
+    truth.failsafe(!armed_);
     truth.command_latency(latency);
+    truth.epoch(epoch_);
+    truth.commands_clipped(clipped_);
+    truth.commands_rejected(rejected_);
     truth_writer_.write(truth);
   }
 
@@ -157,7 +238,7 @@ class PlantNode {
     const double dt = config_.plant.rig.physics_step;
     MotorSignals mean{0, 0};
     for (int i = 0; i < substeps; ++i) {
-      const MotorSignals u = failsafe_ ? MotorSignals{0, 0} : motors_.advance(command_, dt);
+      const MotorSignals u = armed_ ? motors_.advance(command_, dt) : MotorSignals{0, 0};
       rig_.step(u);
       mean.pitch += u.pitch / substeps;
       mean.yaw += u.yaw / substeps;
@@ -178,23 +259,34 @@ class PlantNode {
       detail += "; measurement->command latency median " + std::to_string(int(at(0.5))) + " us, p99 " +
                 std::to_string(int(at(0.99))) + " us";
     }
+    if (clipped_ + rejected_ > 0)
+      detail += "; commands clipped " + std::to_string(clipped_) + ", refused " + std::to_string(rejected_);
     node_.lifecycle.set(NodeStateValue::finished, detail);
   }
 
   const Config& config_;
   PlantNodeOptions options_;
+  ActuatorLimits<double> limits_;
   BulletRig rig_;
   Encoders encoders_;
   Motors motors_;
-  MotorSignals command_;
-  int last_command_sample_ = -1;
-  bool failsafe_ = false;
+  MotorSignals command_;             // in force (held over the sample)
+  MotorSignals in_force_at_start_;  // of this sample: what the rate limit is measured from
+  const std::uint32_t command_window_;  // samples: a command answering an older measurement is stale
+  const std::uint32_t epoch_;
+  std::uint32_t k_ = 0;              // the plant's own clock, in samples
+  std::uint32_t last_acceptable_at_ = 0;  // own k when the last acceptable command arrived
+  long last_command_k_ = -1;
+  std::uint32_t clipped_ = 0, rejected_ = 0;
+  bool armed_ = true;
   double start_wall_ = 0, published_at_ = 0;
   std::vector<double> latencies_;
   NodeContext node_;
   Writer<msg::Measurement> measurement_writer_;
   Writer<msg::PlantTruth> truth_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
+  Reader<msg::ArmRequest> arm_reader_;
+  Writer<msg::ArmReply> arm_reply_writer_;
   Waiter waiter_;
 };
 

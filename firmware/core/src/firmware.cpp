@@ -2,10 +2,14 @@
 
 #include <cmath>
 
+#include "heli/common/freshness.hpp"
+
 namespace heli::fw {
 namespace {
 
 constexpr float kTwoPi = 6.2831853071795864769f;
+// Clipping by less than this (%) is rounding, not worth counting.
+constexpr float kClipTolerance = 1e-4f;
 
 bool finite(float v) { return std::isfinite(v); }
 
@@ -23,11 +27,7 @@ bool Firmware::configure(const FirmwareConfig& config) {
   if (!estimator_.configure(config.derivative_filter, Ts)) return false;
   const MotorSignals trim = trim_inputs(config.model);
   trim_ << float(trim.pitch), float(trim.yaw);
-  for (int i = 0; i < kInputs; ++i) {
-    u_min_(i) = float(config.mpc.u_min[i]);
-    u_max_(i) = float(config.mpc.u_max[i]);
-    du_max_(i) = float(config.mpc.du_max[i]);
-  }
+  limits_ = actuator_limits<float>(config.mpc);
   link_timeout_ticks_ = ticks_of(config.link_timeout, Ts);
   status_ticks_ = ticks_of(config.status_period, Ts);
   configured_ = true;
@@ -36,8 +36,12 @@ bool Firmware::configure(const FirmwareConfig& config) {
 
 void Firmware::step(Board& board) {
   board.kick_watchdog();
-  const Mpc::Input applied_before = u_;  // what drove the motors over the sample that ends now
+  Mpc::Input applied_before = u_;  // what drove the motors over the sample that ends now
+  const bool was_armed = state_ == proto::BoardState::armed;
   receive(board);
+  // Armed in this tick: the loop starts from the trim (u_), so that is what the host's
+  // controller must take as u(k-1) for its first move, not the 0 of the disarmed motors.
+  if (!was_armed && state_ == proto::BoardState::armed) applied_before = u_;
   std::int32_t pitch_counts = 0, yaw_counts = 0;
   board.read_encoders(pitch_counts, yaw_counts);
   const float counts_to_rad = kTwoPi / float(config_.encoder_counts_per_rev);
@@ -78,6 +82,7 @@ void Firmware::handle(const proto::Message& m) {
       if (mode_ == proto::Mode::motor_test) u_.setZero();
       else u_ = trim_;
       host_command_ = u_;
+      has_command_k_ = false;
       estimator_started_ = false;
       held_in_a_row_ = 0;
       ticks_since_link_ = 0;
@@ -91,7 +96,13 @@ void Firmware::handle(const proto::Message& m) {
         if (state_ != proto::BoardState::disarmed) enter(proto::BoardState::failsafe, proto::Fault::nonfinite_state);
         return;
       }
+      if (!fresh(m.motor_command.k)) {
+        ++commands_refused_;
+        return;
+      }
       host_command_ << m.motor_command.vm_pitch, m.motor_command.vm_yaw;
+      last_command_k_ = m.motor_command.k;
+      has_command_k_ = true;
       if (mode_ != proto::Mode::onboard_mpc) ticks_since_link_ = 0;
       return;
     case proto::MsgId::setpoint:
@@ -158,8 +169,17 @@ void Firmware::control(Board& board, float theta, float psi) {
   board.set_motors(u_(0), u_(1));
 }
 
-Firmware::Mpc::Input Firmware::safe(const Mpc::Input& wanted) const {
-  return wanted.cwiseMax(u_ - du_max_).cwiseMin(u_ + du_max_).cwiseMax(u_min_).cwiseMin(u_max_);
+// A motor command counts (and keeps the link alive) only if it answers a measurement of the
+// board's that is younger than the link timeout, and is newer than the one in force: a stale
+// or forged k cannot hold off the link timeout, nor reorder the commands.
+bool Firmware::fresh(std::uint32_t k) const {
+  return answers_recent(0, k_, 0, k, link_timeout_ticks_) && (!has_command_k_ || k > last_command_k_);
+}
+
+Firmware::Mpc::Input Firmware::safe(const Mpc::Input& wanted) {
+  const Mpc::Input u = limits_.rate_limit(wanted, u_);
+  if ((u - wanted).cwiseAbs().maxCoeff() > kClipTolerance) ++commands_clipped_;
+  return u;
 }
 
 void Firmware::send(Board& board, proto::Message& m) {

@@ -6,6 +6,7 @@
 #include <spdlog/spdlog.h>
 
 #include <chrono>
+#include <cstdint>
 #include <map>
 #include <memory>
 #include <string>
@@ -24,6 +25,10 @@ bool stop_requested();
 std::shared_ptr<spdlog::logger> node_logger(const std::string& node);
 
 double wall_seconds();  // monotonic
+
+// A fresh, non-zero id for one start of a plant (or one arming of a board): the epoch of its
+// samples (idl/heli.idl).
+std::uint32_t new_epoch();
 
 class NodeLifecycle {
  public:

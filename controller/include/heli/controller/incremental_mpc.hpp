@@ -8,8 +8,9 @@
 //     -du_max <= du(k+j|k) <= du_max,   u_min <= u(k-1) + sum_{l<=j} du(k+l|k) <= u_max  (eq 24)
 //
 // Per sample only f and the cumulative-sum bounds are formed; the control law is
-// u(k) = u(k-1) + du(k|k) (step 5 of the paper's algorithm). A solve that is not optimal never
-// becomes a command: the step holds u(k-1), clipped to [u_min, u_max], and says so.
+// u(k) = u(k-1) + du(k|k) (step 5 of the paper's algorithm), projected onto the actuator limits so
+// that the command meets eq (24) exactly rather than to the QP's tolerance. A solve that is not
+// optimal never becomes a command: the step holds u(k-1), clipped to [u_min, u_max], and says so.
 //
 // p only enters at configuration, through one pass over the prediction rows, so no p-sized
 // matrix is ever stored: the firmware builds this with fixed sizes and no heap.
@@ -19,6 +20,7 @@
 #include <cstdint>
 
 #include "heli/controller/qp_solver.hpp"
+#include "heli/model/actuator_limits.hpp"
 #include "heli/model/linear_model.hpp"
 
 namespace heli {
@@ -42,6 +44,18 @@ struct MpcTuning {
 // Theta_j = [C_i A_i^{j-1} B_i, ..., C_i A_i^{j-m} B_i] (blocks with a negative power are 0).
 using PredictionRow = Eigen::Matrix<double, kOutputs, kIncrementalStates>;
 using ThetaRow = Eigen::Matrix<double, kOutputs, Eigen::Dynamic, 0, kOutputs, kMaxDecisionVariables>;
+
+// The bounds of the tuning as the actuator limits they are.
+template <typename Scalar>
+ActuatorLimits<Scalar> actuator_limits(const MpcTuning& tuning) {
+  ActuatorLimits<Scalar> limits;
+  for (int i = 0; i < kInputs; ++i) {
+    limits.u_min(i) = Scalar(tuning.u_min[i]);
+    limits.u_max(i) = Scalar(tuning.u_max[i]);
+    limits.du_max(i) = Scalar(tuning.du_max[i]);
+  }
+  return limits;
+}
 
 template <typename Visitor>
 void for_each_prediction_row(const IncrementalModel& model, int p, int m, Visitor&& visit) {
@@ -67,7 +81,7 @@ class IncrementalMpc {
   using Input = Eigen::Matrix<Scalar, kInputs, 1>;
 
   struct Step {
-    Input u;            // command u(k), always within [u_min, u_max]
+    Input u;            // command u(k): within [u_min, u_max] and du_max of u(k-1), exactly
     Input du;           // u(k) - u(k-1)
     QpStatus status;    // of the QP; anything but optimal means u(k) held u(k-1)
     int iterations;
@@ -110,10 +124,7 @@ class IncrementalMpc {
     Fsp_ = Fsp.template cast<Scalar>();
     if (!qp_.configure(H_, A, tuning.qp)) return false;
     tuning_ = tuning;
-    for (int i = 0; i < kInputs; ++i) {
-      u_min_(i) = Scalar(tuning.u_min[i]);
-      u_max_(i) = Scalar(tuning.u_max[i]);
-    }
+    limits_ = actuator_limits<Scalar>(tuning);
     f_.resize(nv);
     lb_.resize(nv);
     ub_.resize(nv);
@@ -129,6 +140,7 @@ class IncrementalMpc {
   }
 
   // Forms the QP for x_i(k), the set-point and u(k-1), solves it and applies the control law.
+  // u(k-1) must lie within [u_min, u_max] (a command or an applied signal always does).
   const Step& step(const IncrementalState& xi, const Output& ysp, const Input& u_prev) {
     form_qp(xi, ysp, u_prev);
     const QpStatus status = configured_ ? qp_.solve(f_, lb_, ub_, lbA_, ubA_) : QpStatus::not_configured;
@@ -136,8 +148,8 @@ class IncrementalMpc {
     step_.iterations = qp_.iterations();
     step_.active_lower = step_.active_upper = 0;
     if (status == QpStatus::optimal) {
-      step_.du = qp_.x().template head<kInputs>();
-      step_.u = u_prev + step_.du;
+      step_.u = limits_.rate_limit(u_prev + qp_.x().template head<kInputs>(), u_prev);
+      step_.du = step_.u - u_prev;
       step_.cost = qp_.objective();
       for (int k = 0; k < qp_.active_count(); ++k) {
         const int c = qp_.active_constraint(k);
@@ -145,7 +157,7 @@ class IncrementalMpc {
       }
       return step_;
     }
-    step_.u = u_prev.cwiseMax(u_min_).cwiseMin(u_max_);
+    step_.u = u_prev.cwiseMax(limits_.u_min).cwiseMin(limits_.u_max);
     step_.du = step_.u - u_prev;
     step_.cost = Scalar(0);
     return step_;
@@ -158,13 +170,14 @@ class IncrementalMpc {
     f_.noalias() += Fsp_.lazyProduct(ysp);
     for (int j = 0; j < m; ++j)
       for (int i = 0; i < kInputs; ++i) {
-        lbA_(kInputs * j + i) = u_min_(i) - u_prev(i);
-        ubA_(kInputs * j + i) = u_max_(i) - u_prev(i);
+        lbA_(kInputs * j + i) = limits_.u_min(i) - u_prev(i);
+        ubA_(kInputs * j + i) = limits_.u_max(i) - u_prev(i);
       }
   }
 
   bool configured() const { return configured_; }
   const MpcTuning& tuning() const { return tuning_; }
+  const ActuatorLimits<Scalar>& limits() const { return limits_; }
   const Qp& qp() const { return qp_; }
   const typename Qp::Matrix& hessian() const { return H_; }
   const Vector& gradient() const { return f_; }
@@ -182,7 +195,7 @@ class IncrementalMpc {
   Eigen::Matrix<Scalar, Eigen::Dynamic, kOutputs, 0, kMaxDecisionVariables, kOutputs> Fsp_;
   Vector f_, lb_, ub_;
   typename Qp::RowVector lbA_, ubA_;
-  Input u_min_, u_max_;
+  ActuatorLimits<Scalar> limits_;
   Step step_{};
 };
 

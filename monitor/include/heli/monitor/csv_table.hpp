@@ -11,6 +11,7 @@ class CsvTable {
  public:
   static CsvTable read(const std::string& path);
   const std::vector<double>& column(const std::string& name) const;
+  bool has(const std::string& name) const { return columns_.count(name) > 0; }
   std::size_t rows() const { return rows_; }
 
  private:

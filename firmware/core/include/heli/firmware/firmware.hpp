@@ -1,7 +1,9 @@
 // The portable firmware core: one call of step() per control tick (the board's periodic timer).
 // Reads the encoders, handles the host's frames, runs the failsafe state machine, estimates the
 // state, computes the motor signals (the host's commands, or the on-board MPC: the paper's mode),
-// clamps and rate-limits them, drives the motors and streams measurements/telemetry.
+// clamps and rate-limits them, drives the motors and streams measurements/telemetry. A motor
+// command counts only if it answers one of the board's measurements of the last link timeout
+// (its k, as the gateway maps it): stale or forged ones are refused and counted.
 //
 //   disarmed --Arm(mode)--> armed --first sample--> running
 //      ^                                              |
@@ -52,6 +54,9 @@ class Firmware {
   proto::Fault fault() const { return fault_; }
   const proto::FrameDecoder::Counters& link_counters() const { return decoder_.counters(); }
   std::uint32_t tx_dropped() const { return tx_dropped_; }
+  // Motor commands refused as stale or from the future, and motor signals the limits clipped.
+  std::uint32_t commands_refused() const { return commands_refused_; }
+  std::uint32_t commands_clipped() const { return commands_clipped_; }
 
  private:
   using Mpc = IncrementalMpc<float>;
@@ -61,7 +66,8 @@ class Firmware {
   // The motor signals of this sample: the host's command or the on-board MPC's, then clamped
   // to the bounds and rate-limited against the previous sample.
   void control(Board& board, float theta, float psi);
-  Mpc::Input safe(const Mpc::Input& wanted) const;
+  Mpc::Input safe(const Mpc::Input& wanted);
+  bool fresh(std::uint32_t k) const;
   void send(Board& board, proto::Message& m);
   void send_measurement(Board& board, float theta, float psi, const Mpc::Input& applied);
   void send_status(Board& board);
@@ -85,7 +91,10 @@ class Firmware {
   Mpc::Input u_ = Mpc::Input::Zero();  // applied over the current sample
   Mpc::Input trim_ = Mpc::Input::Zero();
   Mpc::Input host_command_ = Mpc::Input::Zero();
-  Mpc::Input u_min_, u_max_, du_max_;
+  ActuatorLimits<float> limits_;
+  std::uint32_t last_command_k_ = 0;
+  bool has_command_k_ = false;
+  std::uint32_t commands_refused_ = 0, commands_clipped_ = 0;
   Eigen::Matrix<float, kStates, 1> x_prev_ = Eigen::Matrix<float, kStates, 1>::Zero();
   bool estimator_started_ = false;
   proto::FaultReport fault_report_{};

@@ -1,0 +1,80 @@
+// Which samples a node acts on. Safety rests on the freshness of what arrives, judged against
+// the receiver's own clock, never on a sample number that any participant could forge: a single
+// measurement with k = 1e6 must not blind the controller, and a command with k = 2e9 must not
+// keep the plant's failsafe from tripping.
+#pragma once
+
+#include <cstdint>
+
+namespace heli {
+
+// A consumer's view of one stream of samples (measurements at the estimator, estimates at the
+// controller). It follows one epoch and accepts only the next few k of it. It re-synchronises,
+// to whatever arrives (a restarted plant's new epoch, or its own stream after a long gap), only
+// once nothing acceptable has arrived for `silence` seconds: a forger cannot take over a live
+// stream, and a silent one is replaced at once.
+class SampleStream {
+ public:
+  enum class Verdict {
+    next,     // the stream's next sample(s): act on it
+    resync,   // the first sample, or one after a silence: act on it from a fresh start
+    stale,    // k at or before the last accepted one
+    future,   // k more than max_gap samples ahead
+    foreign,  // another epoch while this one is alive
+  };
+
+  SampleStream(std::uint32_t max_gap, double silence) : max_gap_(max_gap), silence_(silence) {}
+
+  Verdict admit(std::uint32_t epoch, std::uint32_t k, double now) {
+    if (!started_ || now - accepted_at_ > silence_) {
+      started_ = true;
+      return accept(epoch, k, now, Verdict::resync);
+    }
+    if (epoch != epoch_) return reject(Verdict::foreign);
+    if (k <= k_) return reject(Verdict::stale);
+    if (k - k_ > max_gap_) return reject(Verdict::future);
+    return accept(epoch, k, now, Verdict::next);
+  }
+
+  std::uint64_t rejected() const { return rejected_; }
+
+ private:
+  Verdict accept(std::uint32_t epoch, std::uint32_t k, double now, Verdict v) {
+    epoch_ = epoch;
+    k_ = k;
+    accepted_at_ = now;
+    return v;
+  }
+  Verdict reject(Verdict v) {
+    ++rejected_;
+    return v;
+  }
+
+  std::uint32_t max_gap_;
+  double silence_;
+  bool started_ = false;
+  std::uint32_t epoch_ = 0, k_ = 0;
+  double accepted_at_ = 0;
+  std::uint64_t rejected_ = 0;
+};
+
+inline const char* to_string(SampleStream::Verdict v) {
+  switch (v) {
+    case SampleStream::Verdict::next: return "next";
+    case SampleStream::Verdict::resync: return "resync";
+    case SampleStream::Verdict::stale: return "stale k";
+    case SampleStream::Verdict::future: return "k too far ahead";
+    case SampleStream::Verdict::foreign: return "another epoch";
+  }
+  return "?";
+}
+
+// The plant's (and the board's) rule for a command: it must answer one of the receiver's own
+// last `window` measurements, of its own epoch. Anything else is stale, forged or for another
+// plant. Unsigned arithmetic: a k in the future fails `own_k - k <= window` by wrapping around.
+inline bool answers_recent(std::uint32_t own_epoch, std::uint32_t own_k, std::uint32_t epoch, std::uint32_t k,
+                           std::uint32_t window) {
+  return epoch == own_epoch && k <= own_k && own_k - k <= window;
+}
+
+}  // namespace heli
