@@ -56,6 +56,7 @@ case $mode in
       cat "$work/sim.log"
       exit 1
     }
+    "$heli" check "$work/run" || exit 1
     # A recorder of the replay, then the recording as fast as possible, then the recorder stopped.
     "$heli" monitor --config "$work/config.yaml" --record "$work/replayed.mcap" --quiet 2>"$work/recorder.log" &
     recorder=$!
