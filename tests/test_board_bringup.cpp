@@ -70,5 +70,12 @@ TEST(BoardFault, TheRecordIsDescribedWithTheRegisterBitsByName) {
   EXPECT_NE(describe_fault({16 + 61, 0, 0, 0, 0, 0, 0, 0, 1}).find("unexpected interrupt"), std::string::npos);
 }
 
+TEST(BoardDiagnostics, TheGatewaySaysWhichCounterGrew) {
+  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4}, {1, 2, 3, 4}), "");
+  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4}, {1, 5, 3, 5}), "+3 tick overruns, +1 frames out dropped");
+  EXPECT_EQ(diagnostics_growth({0, 0, 0, 0}, {7, 0, 2, 0}), "+7 encoder errors (illegal quadrature transitions), +2 bytes in dropped");
+  EXPECT_EQ(diagnostics_growth({9, 9, 9, 9}, {0, 0, 0, 0}), "") << "a restarted board counts from 0";
+}
+
 }  // namespace
 }  // namespace heli

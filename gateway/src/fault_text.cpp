@@ -49,4 +49,21 @@ std::string describe_fault(const proto::FaultReport& f) {
   return out + text;
 }
 
+std::string diagnostics_growth(const proto::Diagnostics& before, const proto::Diagnostics& now) {
+  const struct {
+    std::uint32_t before, now;
+    const char* what;
+  } counters[] = {{before.encoder_errors, now.encoder_errors, "encoder errors (illegal quadrature transitions)"},
+                  {before.tick_overruns, now.tick_overruns, "tick overruns"},
+                  {before.rx_dropped, now.rx_dropped, "bytes in dropped"},
+                  {before.tx_dropped, now.tx_dropped, "frames out dropped"}};
+  std::string out;
+  for (const auto& c : counters) {
+    if (c.now <= c.before) continue;  // equal, or the board restarted and counts from 0 again
+    if (!out.empty()) out += ", ";
+    out += "+" + std::to_string(c.now - c.before) + " " + c.what;
+  }
+  return out;
+}
+
 }  // namespace heli

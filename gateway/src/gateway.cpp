@@ -242,6 +242,11 @@ class Gateway {
           node_.log->warn("the board was reset by a fault: {}", describe_fault(m.fault_report));
         reported_faults_ = m.fault_report.faults;
         return;
+      case proto::MsgId::diagnostics:  // once a second: say when a counter grew
+        if (const std::string grew = diagnostics_growth(diagnostics_, m.diagnostics); !grew.empty())
+          node_.log->warn("board counters grew: {}", grew);
+        diagnostics_ = m.diagnostics;
+        return;
       default:
         return;
     }
@@ -326,6 +331,7 @@ class Gateway {
   proto::Fault board_fault_ = proto::Fault::none;
   std::uint32_t board_frames_bad_ = 0;
   std::uint32_t reported_faults_ = 0;
+  proto::Diagnostics diagnostics_{};
   bool armed_ = false;
   std::uint32_t epoch_ = 0;
   std::uint32_t foreign_commands_ = 0;

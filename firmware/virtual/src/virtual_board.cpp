@@ -155,6 +155,9 @@ class VirtualBoard : public fw::Board {
   }
   std::uint32_t cycles_per_second() override { return 1000000000u; }
   void kick_watchdog() override {}
+  Counters counters() override { return counters_; }
+  // The board's loop fell behind the wall clock by more than a tick (a loaded host).
+  void count_overrun() { ++counters_.tick_overruns; }
 
  private:
   void hold(const Hand& h, double& angle, double& rate) const {
@@ -173,6 +176,7 @@ class VirtualBoard : public fw::Board {
   std::uint32_t cycles_ = 0;
   double t_ = 0;
   Hand pitch_hand_, yaw_hand_;
+  Counters counters_;
 };
 
 }  // namespace
@@ -234,7 +238,9 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
     last_state = firmware.state();
     last_fault = firmware.fault();
     board.advance(Ts);
-    next += std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(tick));
+    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(tick));
+    next += period;
+    if (std::chrono::steady_clock::now() > next + period) board.count_overrun();
     std::this_thread::sleep_until(next);
   }
   pty.close_it();

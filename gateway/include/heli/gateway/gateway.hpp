@@ -26,6 +26,9 @@ int open_serial(const std::string& port, int baud, std::string& error);
 // A board's fault record in words: the exception, where, and the fault status bits by name.
 std::string describe_fault(const proto::FaultReport& report);
 
+// What grew from `before` to `now` ("+2 tick overruns, +1 frames out dropped"), or "".
+std::string diagnostics_growth(const proto::Diagnostics& before, const proto::Diagnostics& now);
+
 // Why a --baud is refused: the rates OpenSDA's USB-serial bridge reproduces, and what else does.
 std::string baud_refusal();
 
