@@ -86,7 +86,11 @@ class Link {
     send(m);
   }
   // A command answers the board's latest measurement: the board refuses any other k.
+  // One command per board sample, answering its newest Measurement (the board takes a command only
+  // if it answers a recent measurement and is newer than the one in force: a repeat would be refused).
   void command(float pitch, float yaw) {
+    if (measurements == commanded_) return;
+    commanded_ = measurements;
     proto::Message m;
     m.id = proto::MsgId::motor_command;
     m.motor_command = {measurement.k, pitch, yaw};
@@ -121,6 +125,7 @@ class Link {
   int fd_ = -1;
   proto::FrameDecoder decoder_;
   std::uint16_t seq_ = 0;
+  int commanded_ = -1;  // `measurements` when the last command went out
 };
 
 enum class Result { pass, fail, warn, skip, not_run };
