@@ -80,7 +80,8 @@ bool PeerStates::all_ready(const std::vector<std::string>& nodes) {
   for (const std::string& n : nodes) {
     auto it = states_.find(n);
     if (it == states_.end()) return false;
-    if (it->second != topics::NodeStateValue::ready && it->second != topics::NodeStateValue::running) return false;
+    // A node in failsafe is alive and waiting for its input (a restarted plant's, say).
+    if (it->second == topics::NodeStateValue::starting || it->second == topics::NodeStateValue::finished) return false;
   }
   return true;
 }
@@ -97,7 +98,7 @@ void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double las
   const double silence = wall_seconds() - last_input;
   if (silence <= timeout) return;
   if (peers.run_finished())
-    lifecycle.set(topics::NodeStateValue::finished, "the run is over");
+    lifecycle.set(topics::NodeStateValue::ready, "the run is over: waiting for a plant");
   else
     lifecycle.set(topics::NodeStateValue::failsafe,
                   "no " + input + " for " + std::to_string(int(silence * 1000)) + " ms: " + consequence);

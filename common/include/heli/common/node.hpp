@@ -48,7 +48,7 @@ class PeerStates {
  public:
   explicit PeerStates(Participant& participant);
   void poll();
-  // True once every named node has reported ready or running.
+  // True once every named node has reported ready, running or failsafe (alive, waiting for input).
   bool all_ready(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
   // "plant: running (lockstep, ...)" for every node seen.
@@ -76,7 +76,8 @@ struct NodeContext {
 };
 
 // A running node whose input went silent for longer than `timeout` (wall seconds since
-// `last_input`) leaves running: finished if the run is over, else failsafe with the reason
+// `last_input`) leaves running: ready again if the run is over (a node started by hand then
+// serves the next plant, a restarted one say), else failsafe with the reason
 // "no <input> for N ms: <consequence>".
 void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
                          const std::string& input, const std::string& consequence);

@@ -1,0 +1,199 @@
+// Safety by freshness and recovery, end to end over real processes: forged samples during a
+// flight are ignored and counted while the loop keeps tracking, and the failsafe still trips
+// when the real controller stops; a restarted controller, `heli arm` after the failsafe and a
+// restarted plant each resume with no move larger than the rate limit.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "e2e_support.hpp"
+#include "heli/common/dds.hpp"
+#include "heli/monitor/csv_table.hpp"
+
+namespace heli {
+namespace {
+
+using test::at;
+using test::domain_config;
+using test::Process;
+
+constexpr double kTs = 0.05;
+
+const std::string kSetpoints = "duration: 60\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 0.5, theta: 0.2, psi: 0.1}\n";
+
+// The index of the first row of `truth` at or after which `failsafe` is set, or -1.
+long first_failsafe(const CsvTable& truth, std::size_t from = 0) {
+  for (std::size_t i = from; i < truth.rows(); ++i)
+    if (truth.column("failsafe")[i] != 0) return long(i);
+  return -1;
+}
+
+// A participant that is not part of heli: it learns the plant's epoch from a real measurement,
+// then floods the loop with samples whose k lie far in the future (a forged measurement and a
+// forged full-throttle command every 10 ms) until stopped.
+class Forger {
+ public:
+  explicit Forger(int domain)
+      : dds_(domain, "forger"),
+        measurements_(dds_.reader<msg::Measurement>(ReaderHistory::latest)),
+        forged_measurements_(dds_.writer<msg::Measurement>()),
+        forged_commands_(dds_.writer<msg::ActuatorCommand>()) {}
+
+  void start() {
+    thread_ = std::thread([this] { run(); });
+  }
+  void stop() {
+    stop_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+  ~Forger() { stop(); }
+  int sent() const { return sent_; }
+
+ private:
+  void run() {
+    msg::Measurement real;
+    while (!stop_ && !measurements_.take(real)) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    for (std::uint32_t i = 0; !stop_; ++i) {
+      msg::Measurement m = real;
+      m.k(1000000 + i);
+      m.theta(0.5);
+      forged_measurements_.write(m);
+      msg::ActuatorCommand c;
+      c.k(2000000000u + i);
+      c.epoch(real.epoch());
+      c.vm_pitch(100);
+      c.vm_yaw(100);
+      forged_commands_.write(c);
+      ++sent_;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  }
+
+  Participant dds_;
+  Reader<msg::Measurement> measurements_;
+  Writer<msg::Measurement> forged_measurements_;
+  Writer<msg::ActuatorCommand> forged_commands_;
+  std::thread thread_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int> sent_{0};
+};
+
+TEST(Recovery, ForgedSamplesAreIgnoredAndTheFailsafeStillTripsWhenTheControllerStops) {
+  const std::string dir = test::make_test_dir("forged");
+  const std::string config = domain_config(dir, 81);
+  const std::string scenario = test::write_file(dir + "/scenario.yaml", kSetpoints);
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process setpoints({"scenario", "--config", config, "--scenario", scenario}, dir, "setpoints");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config, "--wait-setpoints"}, dir, "controller");
+  Process plant({"plant", "--config", config, "--realtime", "--duration", "10", "--wait-for",
+                 "estimator,controller,recorder,setpoints"},
+                dir, "plant");
+  Forger forger(81);
+  forger.start();
+  std::this_thread::sleep_for(std::chrono::milliseconds(7500));
+  controller.signal(SIGKILL);  // the forger goes on: its commands must not keep the motors running
+  ASSERT_TRUE(plant.wait(30));
+  forger.stop();
+  EXPECT_EQ(plant.exit_code(), 0) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  for (Process* p : {&recorder, &estimator, &setpoints}) p->signal(SIGTERM);
+  ASSERT_TRUE(recorder.wait(10));
+  ASSERT_GT(forger.sent(), 300);
+
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  // The forged commands never reached the motors, and every one of them was counted.
+  for (double v : truth.column("vm_pitch")) ASSERT_LT(v, 60.0);
+  EXPECT_GE(truth.column("commands_rejected").back(), 300.0);
+  EXPECT_NE(estimator.err().find("ignored measurement k=1000000"), std::string::npos) << estimator.err();
+  // The loop tracked the set-point all along, blind neither to its plant nor to its estimates.
+  EXPECT_LT(std::abs(at(truth, "theta", 7.0) - 0.2), 0.01);
+  EXPECT_LT(std::abs(at(truth, "psi", 7.0) - 0.1), 0.01);
+  // The recording holds the forged commands (k >= 2e9) beside the controller's; none of the
+  // controller's answers a forged estimate (k >= 1e6).
+  for (double k : commands.column("k")) EXPECT_TRUE(k < 1000.0 || k >= 2e9) << "the controller answered k = " << k;
+  // The real controller stopped: motors off within the command timeout, forged commands or not.
+  const long off = first_failsafe(truth);
+  ASSERT_GE(off, 0) << "the failsafe never tripped";
+  double last_command = 0;
+  for (std::size_t i = 0; i < commands.rows(); ++i)
+    if (commands.column("k")[i] < 1000.0) last_command = std::max(last_command, commands.column("stamp")[i]);
+  EXPECT_GT(last_command, 6.0);
+  EXPECT_LE(truth.column("stamp")[off] - last_command, 0.2 + 1e-9);
+  for (std::size_t i = off; i < truth.rows(); ++i) EXPECT_EQ(truth.column("vm_pitch")[i], 0.0);
+}
+
+// Every sample's motor signal within the rate limit of the previous one, except where the
+// failsafe cuts the motors (the one move allowed to be large: to 0).
+void expect_no_bump(const CsvTable& truth, double du_max = 5) {
+  for (std::size_t i = 1; i < truth.rows(); ++i) {
+    if (truth.column("epoch")[i] != truth.column("epoch")[i - 1]) continue;  // another plant
+    if (truth.column("failsafe")[i] != 0) continue;
+    for (const char* u : {"vm_pitch", "vm_yaw"})
+      EXPECT_LE(std::abs(truth.column(u)[i] - truth.column(u)[i - 1]), du_max)
+          << u << " at t = " << truth.column("stamp")[i];
+  }
+}
+
+TEST(Recovery, ARestartedControllerArmAfterTheFailsafeAndARestartedPlantResumeWithoutABump) {
+  const std::string dir = test::make_test_dir("restart");
+  const std::string config = domain_config(dir, 82);
+  const std::string scenario = test::write_file(dir + "/scenario.yaml", kSetpoints);
+  const std::vector<std::string> plant_args = {"plant", "--config", config, "--realtime", "--duration", "8",
+                                               "--wait-for", "estimator,controller,recorder,setpoints"};
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process setpoints({"scenario", "--config", config, "--scenario", scenario}, dir, "setpoints");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  auto controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config}, dir, "controller");
+  Process plant(plant_args, dir, "plant");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  // The controller dies and comes back after 1 s: the plant failed safe meanwhile and stays off.
+  controller.reset();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config}, dir, "controller2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
+  Process arm({"arm", "--config", config}, dir, "arm");
+  ASSERT_TRUE(arm.wait(10));
+  EXPECT_EQ(arm.exit_code(), 0) << arm.err();
+  EXPECT_NE(arm.err().find("plant accepted: armed"), std::string::npos) << arm.err();
+  ASSERT_TRUE(plant.wait(30));
+  EXPECT_EQ(plant.exit_code(), 0) << plant.err();
+  // A new plant (a new epoch, k from 0): the estimator and controller follow it.
+  Process plant2({"plant", "--config", config, "--realtime", "--duration", "4", "--wait-for",
+                  "estimator,controller,recorder,setpoints"},
+                 dir, "plant2");
+  ASSERT_TRUE(plant2.wait(40));
+  EXPECT_EQ(plant2.exit_code(), 0) << plant2.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  for (Process* p : {&recorder, &estimator, &setpoints, controller.get()}) p->signal(SIGTERM);
+  ASSERT_TRUE(recorder.wait(10));
+
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  expect_no_bump(truth);
+  // First plant: failsafe after the controller died, cleared by `heli arm`, flying again.
+  const long off = first_failsafe(truth);
+  ASSERT_GE(off, 0) << "the failsafe never tripped";
+  long back = off;
+  while (back < long(truth.rows()) && truth.column("failsafe")[back] != 0) ++back;
+  ASSERT_LT(back, long(truth.rows())) << "never re-armed";
+  const double first_epoch = truth.column("epoch")[0];
+  EXPECT_EQ(truth.column("epoch")[back], first_epoch);
+  long second = back;
+  while (second < long(truth.rows()) && truth.column("epoch")[second] == first_epoch) ++second;
+  EXPECT_EQ(first_failsafe(truth, back), -1L) << "a failsafe after the re-arm";
+  // Flying again: after the re-arm the motors climb back from 0 (within the rate limit) to hover.
+  EXPECT_GT(truth.column("vm_pitch")[second - 1], 15.0);
+  // Second plant: its own epoch, flown from its first sample without a failsafe.
+  ASSERT_LT(second, long(truth.rows())) << "the second plant was not recorded";
+  EXPECT_NE(truth.column("epoch")[second], first_epoch);
+  EXPECT_EQ(truth.column("k")[second], 0.0);
+  EXPECT_GT(truth.rows() - second, 60u);
+  EXPECT_EQ(truth.column("commands_rejected").back(), 0.0);
+  test::expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
+}
+
+}  // namespace
+}  // namespace heli
