@@ -79,7 +79,7 @@ function(vector_check name entries default reserved expect)
 endfunction()
 # Cortex-M4 exceptions: entries 7-10 and 13 are reserved; IRQ n is entry 16 + n.
 set(HELI_RESERVED_VECTORS "7,8,9,10,13")
-set(HELI_EXCEPTION_VECTORS "0=__stack_top,1=Reset_Handler,2=NMI_Handler,3=HardFault_Handler,4=MemManage_Handler,5=BusFault_Handler,6=UsageFault_Handler,11=SVC_Handler,12=DebugMon_Handler,14=PendSV_Handler,15=SysTick_Handler")
+set(HELI_EXCEPTION_VECTORS "0=__handler_stack_top,1=Reset_Handler,2=NMI_Handler,3=HardFault_Handler,4=MemManage_Handler,5=BusFault_Handler,6=UsageFault_Handler,11=SVC_Handler,12=DebugMon_Handler,14=PendSV_Handler,15=SysTick_Handler")
 
 # --- NXP FRDM-K64F ------------------------------------------------------------------------------
 heli_image(heli_k64f "${CMAKE_CURRENT_SOURCE_DIR}/k64f/k64f.ld"
@@ -131,18 +131,21 @@ if(HELI_QEMU)
                     COMMENT "The firmware flying the simulated rig in QEMU (scripted host)")
   add_test(NAME qemu_selftest COMMAND ${sim_cmd})
   set_tests_properties(qemu_selftest PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
-  # A deliberate HardFault and a deliberate NMI: motors off and a reset, then the next boot finds
-  # the ESC outputs off and reports the fault record over the protocol (qemu/sim_main.cpp).
-  foreach(kind hardfault nmi)
+  # A deliberate HardFault, NMI and main-stack overflow (BusFault): motors off and a reset, then
+  # the next boot finds the ESC outputs off and reports the fault record over the protocol
+  # (qemu/sim_main.cpp).
+  foreach(kind hardfault nmi stack)
     set(exception 3)
     if(kind STREQUAL "nmi")
       set(exception 2)
+    elseif(kind STREQUAL "stack")
+      set(exception 5)
     endif()
     add_test(NAME qemu_fault_${kind}
              COMMAND ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu> -DICOUNT=shift=0,sleep=off
                      "-DAPPEND=fault ${kind}" -DREBOOT=ON -DTIMEOUT=60 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
     set_tests_properties(qemu_fault_${kind} PROPERTIES TIMEOUT 90 PASS_REGULAR_EXPRESSION
-      "ESC outputs before the fault 1400 us / 1400 us.*FAULT: exception ${exception}, ESC outputs 1000 us / 1000 us; resetting.*boot 2: ESC outputs at boot 1000 us / 1000 us, fault record: exception ${exception}, faults 1.*FaultReport frame on the UART: yes.*RESULT: PASS")
+      "ESC outputs before the fault 1400 us / 1400 us.*FAULT: exception ${exception}, ESC outputs 1000 us / 1000 us; resetting.*boot 2: ESC outputs at boot 1000 us / 1000 us, fault record: exception ${exception}, faults 1, CFSR.*FaultReport frame on the UART: yes.*RESULT: PASS")
   endforeach()
 else()
   message(WARNING "qemu-system-arm not found: the QEMU tests are not registered")

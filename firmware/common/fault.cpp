@@ -3,7 +3,7 @@
 #include "runtime.hpp"
 
 extern "C" {
-extern std::uint32_t __stack_bottom[], __stack_top[];
+extern std::uint32_t __stack_bottom[], __stack_top[], __handler_stack_bottom[], __handler_stack_top[];
 }
 
 namespace heli::rt {
@@ -15,11 +15,16 @@ constexpr std::uintptr_t kScbShcsr = 0xE000ED24, kScbCfsr = 0xE000ED28, kScbHfsr
                          kScbMmfar = 0xE000ED34, kScbBfar = 0xE000ED38;
 constexpr std::uint32_t kCfsrStackErrors = (1u << 4) | (1u << 12);  // MSTKERR, STKERR: no frame was stacked
 
-// The exception frame (r0-r3, r12, lr, pc, xpsr) can be read only if it lies on the stack.
+bool within(std::uintptr_t p, const std::uint32_t* bottom, const std::uint32_t* top) {
+  return p >= reinterpret_cast<std::uintptr_t>(bottom) && p + 32 <= reinterpret_cast<std::uintptr_t>(top);
+}
+
+// The exception frame (r0-r3, r12, lr, pc, xpsr) can be read only if it was stacked, on one of
+// the two stacks (main() on PSP, interrupts on MSP).
 bool frame_usable(const std::uint32_t* frame, std::uint32_t cfsr) {
   const auto p = reinterpret_cast<std::uintptr_t>(frame);
-  return !(cfsr & kCfsrStackErrors) && (p & 3u) == 0 && p >= reinterpret_cast<std::uintptr_t>(__stack_bottom) &&
-         p + 32 <= reinterpret_cast<std::uintptr_t>(__stack_top);
+  return !(cfsr & kCfsrStackErrors) && (p & 3u) == 0 &&
+         (within(p, __stack_bottom, __stack_top) || within(p, __handler_stack_bottom, __handler_stack_top));
 }
 }  // namespace
 
@@ -58,20 +63,13 @@ extern "C" [[noreturn]] __attribute__((used)) void heli_fault(const std::uint32_
   heli::port::after_fault(heli::rt::g_fault_record.report);
 }
 
-// The frame pointer is the stack the exception was stacked on (EXC_RETURN bit 2). If the main
-// stack has run out (the likely fault after an overflow), C code gets a fresh one at the top: the
-// frame is then unusable anyway.
+// The frame pointer is the stack the exception was stacked on (EXC_RETURN bit 2). The handler
+// itself runs on the handler stack (MSP), which a main stack overflow does not touch.
 extern "C" __attribute__((naked)) void heli_fault_entry() {
   __asm volatile(
       "tst lr, #4\n"
       "ite eq\n"
       "mrseq r0, msp\n"
       "mrsne r0, psp\n"
-      "ldr r1, =__stack_bottom + 256\n"
-      "cmp sp, r1\n"
-      "bhs 1f\n"
-      "ldr r1, =__stack_top\n"
-      "mov sp, r1\n"
-      "1:\n"
       "b heli_fault\n");
 }

@@ -36,6 +36,21 @@ void init() {
   for (auto f = __init_array_start; f < __init_array_end; ++f) (*f)();
 }
 
+// Naked: it changes the stack under its own feet, so it keeps nothing on either.
+extern "C" __attribute__((naked, noreturn)) void heli_run_main(void (*)(int)) {
+  __asm volatile(
+      "mov r4, r0\n"           // `after`, kept in a callee-saved register across main()
+      "ldr r0, =__stack_top\n"
+      "msr psp, r0\n"
+      "mrs r0, control\n"
+      "orr r0, r0, #2\n"       // SPSEL: thread mode uses PSP
+      "msr control, r0\n"
+      "isb\n"
+      "bl main\n"
+      "blx r4\n"
+      "1: b 1b\n");
+}
+
 std::uint32_t stack_free_bytes() {
   std::uint32_t n = 0;
   for (const std::uint32_t* p = __stack_bottom; p < __stack_top && *p == kPaint; ++p) n += 4;

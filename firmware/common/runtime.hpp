@@ -8,7 +8,11 @@ namespace heli::rt {
 
 // Call first thing in Reset_Handler (after a watchdog disable), before any float instruction.
 void init();
-// Stack words never written since init() (the stack is painted there): free stack in bytes.
+// Runs main() on its own stack (PSP, __stack_bottom..__stack_top) while exceptions keep the
+// handler stack (MSP, the initial SP of the vector table), so that a main stack overflow still
+// leaves the fault handler a stack. `after` gets main()'s return value; it must not return.
+extern "C" [[noreturn]] void heli_run_main(void (*after)(int));
+// Main-stack words never written since init() (the stack is painted there): free stack in bytes.
 std::uint32_t stack_free_bytes();
 std::uint32_t stack_size_bytes();
 

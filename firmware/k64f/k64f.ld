@@ -1,6 +1,6 @@
 /* MK64FN1M0VLL12 (FRDM-K64F): 1 MB flash at 0, SRAM_L 64 KB at 0x1FFF0000, SRAM_U 192 KB at
    0x20000000. Vectors 0x000-0x3FF, Flash Configuration Field 0x400-0x40F, code from 0x410.
-   .data/.bss live in SRAM_U; the stack sits at the bottom of SRAM_L so that an overflow runs
+   .data/.bss live in SRAM_U; the main stack sits at the bottom of SRAM_L so that an overflow runs
    into unmapped memory below 0x1FFF0000 and faults instead of corrupting data. */
 ENTRY(Reset_Handler)
 
@@ -11,7 +11,8 @@ MEMORY
   SRAM_U (rwx) : ORIGIN = 0x20000000, LENGTH = 192K
 }
 
-__stack_size = 16K;
+__stack_size = 16K;          /* main() and everything it calls (PSP) */
+__handler_stack_size = 2K;   /* interrupts and fault handlers (MSP) */
 
 SECTIONS
 {
@@ -65,6 +66,14 @@ SECTIONS
     __stack_bottom = .;
     . += __stack_size;
     __stack_top = .;
+  } > SRAM_L
+  /* Above the main stack: an overflow of the main stack runs out of the RAM and faults while the
+     handlers still have their own stack to run the fault path on. */
+  .handler_stack (NOLOAD) : ALIGN(8)
+  {
+    __handler_stack_bottom = .;
+    . += __handler_stack_size;
+    __handler_stack_top = .;
   } > SRAM_L
 
   /DISCARD/ : { *(.ARM.attributes.discard) }

@@ -10,7 +10,7 @@
 #include "mk64f12.hpp"
 
 extern "C" {
-extern std::uint32_t __stack_top[];
+extern std::uint32_t __handler_stack_top[];
 int main();
 void Reset_Handler();
 // Every fault and every unexpected interrupt: motors off, record, reset (common/fault.hpp).
@@ -40,7 +40,7 @@ struct VectorTable {
 
 // Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
-  VectorTable v{__stack_top, {}, {}};
+  VectorTable v{__handler_stack_top, {}, {}};
   v.exceptions[1 - 1] = Reset_Handler;
   v.exceptions[2 - 1] = NMI_Handler;
   v.exceptions[3 - 1] = HardFault_Handler;
@@ -69,6 +69,13 @@ __attribute__((section(".flash_config"), used)) const std::uint8_t g_flash_confi
     0xFF, 0xFF, 0xFF, 0xFF,                          // FPROT3..0
     0xFE, 0xFB, 0xFF, 0xFF};                         // FSEC, FOPT, FEPROT, FDPROT
 
+namespace {
+// main() never returns; if it did, the watchdog would reset the board.
+void main_returned(int) {
+  for (;;) heli::rt::wfi();
+}
+}  // namespace
+
 // A branch that leaves LR (EXC_RETURN) and SP as the exception entry set them.
 extern "C" __attribute__((naked)) void Default_Handler() { __asm volatile("b heli_fault_entry"); }
 
@@ -81,6 +88,5 @@ extern "C" void Reset_Handler() {
   PORTA_PCR(heli::k64f::kSw3.pin) = PORT_PCR_MUX(heli::k64f::kSw3.mux) | PORT_PCR_PE | PORT_PCR_PS;
   heli::rt::enable_fault_handlers();
   heli::rt::init();
-  main();
-  for (;;) heli::rt::wfi();
+  heli::rt::heli_run_main(main_returned);
 }

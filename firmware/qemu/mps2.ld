@@ -1,5 +1,6 @@
 /* QEMU mps2-an386: 4 MB code memory at 0 (loaded by -kernel), 4 MB data memory at 0x20000000.
-   The stack is at the start of RAM (an overflow leaves the RAM and faults). */
+   The main stack is at the start of RAM (an overflow leaves the RAM and faults), the handlers'
+   stack above it. */
 ENTRY(Reset_Handler)
 
 MEMORY
@@ -8,7 +9,8 @@ MEMORY
   RAM  (rwx) : ORIGIN = 0x20000000, LENGTH = 4M
 }
 
-__stack_size = 16K;
+__stack_size = 16K;          /* main() and everything it calls (PSP) */
+__handler_stack_size = 2K;   /* interrupts and fault handlers (MSP) */
 
 SECTIONS
 {
@@ -31,6 +33,14 @@ SECTIONS
     __stack_bottom = .;
     . += __stack_size;
     __stack_top = .;
+  } > RAM
+  /* Above the main stack: an overflow of the main stack runs out of the RAM and faults while the
+     handlers still have their own stack to run the fault path on. */
+  .handler_stack (NOLOAD) : ALIGN(8)
+  {
+    __handler_stack_bottom = .;
+    . += __handler_stack_size;
+    __handler_stack_top = .;
   } > RAM
   .data : ALIGN(4)
   {

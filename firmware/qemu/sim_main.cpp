@@ -179,16 +179,24 @@ void send(SimBoard& board, heli::proto::Message m, std::uint16_t& seq) {
   board.inject(frame, heli::proto::encode_frame(m, frame, sizeof frame));
 }
 
+enum class DeliberateFault { hardfault, nmi, stack_overflow };
+
 // The fault test, over two boots. Boot 1 (no fault record): arm, drive the motors at 40 %, then a
-// deliberate HardFault (SVC with interrupts masked cannot be taken: it escalates) or NMI (pended by
-// software). The fault path turns the ESC outputs off, records the fault and resets. Boot 2 (a
-// record): the ESC outputs must still be at the off pulse the handler left, the record must name
-// the deliberate exception, and the firmware must send it as a FaultReport frame after its Status.
-int fault_test(SimBoard& board, bool nmi, bool faulted, const std::uint32_t esc_at_boot[2]) {
-  const std::uint8_t expected = nmi ? 2 : 3;
+// deliberate HardFault (SVC with interrupts masked cannot be taken: it escalates), NMI (pended by
+// software) or main-stack overflow (the main stack pointer moved into memory the AN386 does not
+// have, 0x24000000, as an overflow below the K64F's SRAM_L does: a BusFault whose frame cannot be
+// stacked either, handled on the handler stack). The fault path turns the ESC outputs off, records
+// the fault and resets. Boot 2 (a record): the ESC outputs must still be at the off pulse the
+// handler left, the record must name the deliberate exception, and the firmware must send it as a
+// FaultReport frame after its Status.
+int fault_test(SimBoard& board, DeliberateFault kind, bool faulted, const std::uint32_t esc_at_boot[2]) {
+  const bool nmi = kind == DeliberateFault::nmi;
+  const std::uint8_t expected = nmi ? 2 : kind == DeliberateFault::hardfault ? 3 : 5;
   std::uint16_t seq = 0;
   if (!faulted) {
-    print(nmi ? "fault test, boot 1: motors at 40 %, then an NMI\r\n" : "fault test, boot 1: motors at 40 %, then a HardFault\r\n");
+    print(nmi ? "fault test, boot 1: motors at 40 %, then an NMI\r\n"
+              : kind == DeliberateFault::hardfault ? "fault test, boot 1: motors at 40 %, then a HardFault\r\n"
+                                                   : "fault test, boot 1: motors at 40 %, then a main-stack overflow\r\n");
     heli::proto::Message m{};
     m.id = heli::proto::MsgId::arm;
     m.arm.mode = heli::proto::Mode::host_control;
@@ -206,8 +214,10 @@ int fault_test(SimBoard& board, bool nmi, bool faulted, const std::uint32_t esc_
     print(" us\r\n");
     if (nmi) {
       heli::rt::reg32(0xE000ED04) = 1u << 31;  // ICSR.NMIPENDSET
-    } else {
+    } else if (kind == DeliberateFault::hardfault) {
       __asm volatile("cpsid i\n svc 0" ::: "memory");
+    } else {
+      __asm volatile("ldr r0, =0x24000020\n msr psp, r0\n isb\n push {r0-r3}" ::: "r0", "memory");
     }
     print("RESULT: FAIL (no fault taken)\r\n");
     return 1;
@@ -221,6 +231,11 @@ int fault_test(SimBoard& board, bool nmi, bool faulted, const std::uint32_t esc_
   print_fixed(record.exception, 0);
   print(", faults ");
   print_fixed(record.faults, 0);
+  print(", CFSR 0x");
+  char hex[9];
+  for (int i = 0; i < 8; ++i) hex[i] = "0123456789ABCDEF"[(record.cfsr >> (28 - 4 * i)) & 0xF];
+  hex[8] = 0;
+  print(hex);
   print("\r\n");
   for (int k = 0; k < 3; ++k) g_firmware.step(board);  // the first step sends a Status (boot)
   heli::proto::FrameDecoder decoder;
@@ -270,7 +285,8 @@ int main() {
   const bool selftest = have_cmdline && std::strstr(cmdline, "selftest");
   const bool fault_hardfault = have_cmdline && std::strstr(cmdline, "fault hardfault");
   const bool fault_nmi = have_cmdline && std::strstr(cmdline, "fault nmi");
-  const bool scripted = selftest || fault_hardfault || fault_nmi;
+  const bool fault_stack = have_cmdline && std::strstr(cmdline, "fault stack");
+  const bool scripted = selftest || fault_hardfault || fault_nmi || fault_stack;
   heli::mps2::uart_init(!scripted);
   // A fault handler reset the board: report its record with every Status until power-off.
   const bool faulted = heli::fw::fault_record_valid(heli::rt::g_fault_record);
@@ -288,7 +304,11 @@ int main() {
   static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !scripted);
   g_pitch_decoder.reset(false, false);
   heli::rt::nvic_enable(heli::mps2::kPinEdgeIrq, 0);
-  if (fault_hardfault || fault_nmi) return fault_test(board, fault_nmi, faulted, esc_at_boot);
+  if (fault_hardfault || fault_nmi || fault_stack)
+    return fault_test(board,
+                      fault_nmi ? DeliberateFault::nmi
+                                : fault_hardfault ? DeliberateFault::hardfault : DeliberateFault::stack_overflow,
+                      faulted, esc_at_boot);
   if (!scripted) {
     heli::rt::nvic_enable(0, 1);
     heli::rt::nvic_enable(1, 1);

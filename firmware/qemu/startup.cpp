@@ -10,7 +10,7 @@
 #include "mps2.hpp"
 
 extern "C" {
-extern std::uint32_t __stack_top[];
+extern std::uint32_t __handler_stack_top[];
 int main();
 void Reset_Handler();
 void HardFault_Handler();
@@ -40,7 +40,7 @@ struct VectorTable {
 
 // Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
-  VectorTable v{__stack_top, {}, {}};
+  VectorTable v{__handler_stack_top, {}, {}};
   v.exceptions[1 - 1] = Reset_Handler;
   v.exceptions[2 - 1] = NMI_Handler;
   v.exceptions[3 - 1] = HardFault_Handler;
@@ -64,7 +64,7 @@ __attribute__((section(".isr_vector"), used)) const VectorTable g_vectors = make
 extern "C" void Reset_Handler() {
   heli::rt::enable_fault_handlers();
   heli::rt::init();
-  heli::mps2::exit(main());
+  heli::rt::heli_run_main([](int code) { heli::mps2::exit(code); });
 }
 
 // A branch that leaves LR (EXC_RETURN) and SP as the exception entry set them.
