@@ -131,6 +131,11 @@ if(HELI_QEMU)
                     COMMENT "The firmware flying the simulated rig in QEMU (scripted host)")
   add_test(NAME qemu_selftest COMMAND ${sim_cmd})
   set_tests_properties(qemu_selftest PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
+  # The pitch decoder behind the pin-interrupt stand-in at the fastest pitch swing.
+  add_test(NAME qemu_decoder
+           COMMAND ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu> -DICOUNT=shift=0,sleep=off
+                   -DAPPEND=decoder -DTIMEOUT=60 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
+  set_tests_properties(qemu_decoder PROPERTIES TIMEOUT 90 PASS_REGULAR_EXPRESSION "illegal transitions 0.*RESULT: PASS")
   # A deliberate HardFault, NMI and main-stack overflow (BusFault): motors off and a reset, then
   # the next boot finds the ESC outputs off and reports the fault record over the protocol
   # (qemu/sim_main.cpp).

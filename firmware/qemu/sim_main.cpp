@@ -10,7 +10,9 @@
 //                     -icount shift=0,sleep=off -append selftest
 //                     (Arm in on-board MPC mode, set-point steps, a readable trace; exits 0 if the
 //                     rig reached the set-points, 1 if not)
-//   fault test:       ... -append "fault hardfault" (or "fault nmi"), without -no-reboot: a deliberate
+//   decoder test:     ... -append decoder: the pitch decoder through the pin-interrupt stand-in at
+//                     the fastest pitch swing (decoder_test() below)
+//   fault test:       ... -append "fault hardfault" (or "fault nmi", "fault stack"), without -no-reboot: a deliberate
 //                     fault, the reset, and the second boot's checks (fault_test() below)
 #include <cmath>
 #include <cstring>
@@ -179,6 +181,63 @@ void send(SimBoard& board, heli::proto::Message m, std::uint16_t& seq) {
   board.inject(frame, heli::proto::encode_frame(m, frame, sizeof frame));
 }
 
+// One pin change and its interrupt: the pitch encoder moving one count.
+void pitch_edge(std::int32_t n) {
+  g_pins = pins_at(n);
+  heli::mps2::pend_irq(heli::mps2::kPinEdgeIrq);
+}
+
+// The decoder at the highest edge rate the pitch axis can produce: full thrust from the lower stop
+// to the upper one with Quanser's inertia (J_eq_p = 0.0384), as tests/test_quadrature.cpp does on
+// the host; every count crossed is an edge through the pin-interrupt stand-in. Then the cost of one
+// edge (pend, interrupt, decode) in instructions, against the closest edges of that swing.
+int decoder_test(int counts_per_rev) {
+  heli::RigParameters p;
+  p.J_eq_p = 0.0384;
+  heli::RigState x{};
+  x.theta = -kPitchStop;
+  const double counts_per_rad = counts_per_rev / (2 * kPi);
+  const std::int32_t n0 = std::int32_t(std::floor(x.theta * counts_per_rad));
+  std::int32_t n = n0;
+  g_pins = pins_at(n);
+  g_pitch_decoder.reset(g_pins & 2u, g_pins & 1u);
+  const std::uint32_t interrupts_before = g_pin_interrupts;
+  double peak_rate = 0, t = 0;
+  const double h = 1e-4;
+  while (x.theta < kPitchStop && t < 5) {
+    x = heli::rk4_step(p, x, {100.0, 0.0}, h);
+    t += h;
+    peak_rate = std::fmax(peak_rate, std::fabs(x.theta_dot));
+    const std::int32_t target = std::int32_t(std::floor(x.theta * counts_per_rad));
+    while (n != target) pitch_edge(n += target > n ? 1 : -1);
+  }
+  const std::uint32_t edges = g_pin_interrupts - interrupts_before;
+  const bool exact = g_pitch_decoder.count() == n - n0 && g_pitch_decoder.illegal_transitions() == 0 && edges > 100;
+  // 1000 edges back and forth, timed: what one edge costs the core.
+  heli::mps2::systick_free_running();
+  const std::uint32_t start = heli::mps2::systick_now();
+  for (int i = 0; i < 1000; ++i) pitch_edge(n += (i & 1) ? -1 : 1);
+  const std::uint32_t per_edge = 40 * heli::mps2::systick_elapsed(start, heli::mps2::systick_now()) / 1000;
+  const double closest_edges_us = 1e6 / (peak_rate * counts_per_rad);
+  print("pitch decoder, fastest swing: ");
+  print_fixed(peak_rate, 2);
+  print(" rad/s peak, ");
+  print_fixed(edges, 0);
+  print(" edges, count ");
+  print_fixed(g_pitch_decoder.count(), 0);
+  print(" (encoder ");
+  print_fixed(n - n0, 0);
+  print("), illegal transitions ");
+  print_fixed(g_pitch_decoder.illegal_transitions(), 0);
+  print("\r\none edge: ");
+  print_fixed(per_edge, 0);
+  print(" instructions (pend, interrupt, decode); edges at least ");
+  print_fixed(closest_edges_us, 0);
+  print(" us apart\r\n");
+  print(exact ? "RESULT: PASS\r\n" : "RESULT: FAIL\r\n");
+  return exact ? 0 : 1;
+}
+
 enum class DeliberateFault { hardfault, nmi, stack_overflow };
 
 // The fault test, over two boots. Boot 1 (no fault record): arm, drive the motors at 40 %, then a
@@ -286,7 +345,8 @@ int main() {
   const bool fault_hardfault = have_cmdline && std::strstr(cmdline, "fault hardfault");
   const bool fault_nmi = have_cmdline && std::strstr(cmdline, "fault nmi");
   const bool fault_stack = have_cmdline && std::strstr(cmdline, "fault stack");
-  const bool scripted = selftest || fault_hardfault || fault_nmi || fault_stack;
+  const bool decoder = have_cmdline && std::strstr(cmdline, "decoder");
+  const bool scripted = selftest || fault_hardfault || fault_nmi || fault_stack || decoder;
   heli::mps2::uart_init(!scripted);
   // A fault handler reset the board: report its record with every Status until power-off.
   const bool faulted = heli::fw::fault_record_valid(heli::rt::g_fault_record);
@@ -304,6 +364,7 @@ int main() {
   static SimBoard board(config.model, config.mpc.Ts, config.encoder_counts_per_rev, !scripted);
   g_pitch_decoder.reset(false, false);
   heli::rt::nvic_enable(heli::mps2::kPinEdgeIrq, 0);
+  if (decoder) return decoder_test(config.encoder_counts_per_rev);
   if (fault_hardfault || fault_nmi || fault_stack)
     return fault_test(board,
                       fault_nmi ? DeliberateFault::nmi
