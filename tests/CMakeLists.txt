@@ -52,6 +52,8 @@ heli_test(test_board_bringup heli_gateway)
 add_dependencies(test_board_bringup heli)
 heli_test(test_board_check heli_protocol)
 add_dependencies(test_board_check heli)
+heli_test(test_supervision heli_monitor)
+add_dependencies(test_supervision heli)
 
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
 add_test(NAME firmware_cross_build
@@ -84,5 +86,6 @@ add_test(NAME mcap_sim_record COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DI
 add_test(NAME mcap_replay COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh replay $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/replay 64)
 add_test(NAME mcap_recorder_killed COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/killed 62 KILL)
 add_test(NAME mcap_recorder_interrupted COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh live $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/interrupted 63 INT)
-set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recorder_interrupted
+add_test(NAME mcap_sim_recorder_killed COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh killed-recorder $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/sim_killed 110)
+set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recorder_interrupted mcap_sim_recorder_killed
                      PROPERTIES FIXTURES_REQUIRED heli_mcap_js TIMEOUT 120)

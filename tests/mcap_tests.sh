@@ -5,8 +5,11 @@
 #   mcap_tests.sh sim    HELI JS_DIR WORK DOMAIN               heli sim --record; MCAP against the CSVs
 #   mcap_tests.sh replay HELI JS_DIR WORK DOMAIN               heli replay into a recorder; against the CSVs
 #   mcap_tests.sh live   HELI JS_DIR WORK DOMAIN KILL|INT      a recorder of a real-time loop, killed
-#                                                              (SIGKILL: every complete chunk readable)
+#                                                              (SIGKILL: every complete chunk readable,
+#                                                              every sample up to 1 s before the kill)
 #                                                              or interrupted (SIGINT: a complete file)
+#   mcap_tests.sh killed-recorder HELI JS_DIR WORK DOMAIN      heli sim --fault recorder:kill@6: exit 17,
+#                                                              CSVs and MCAP hold t <= 5 s without a gap
 set -euo pipefail
 
 mode=$1
@@ -57,16 +60,20 @@ case $mode in
       exit 1
     }
     "$heli" check "$work/run" || exit 1
-    # A recorder of the replay, then the recording as fast as possible, then the recorder stopped.
+    # A recorder of the replay, then the recording as fast as possible (replay waits until the
+    # recorder's readers have matched), then the recorder stopped (what was acknowledged is in it).
     "$heli" monitor --config "$work/config.yaml" --record "$work/replayed.mcap" --quiet 2>"$work/recorder.log" &
     recorder=$!
     pids+=("$recorder")
-    sleep 1
-    "$heli" replay "$work/run/run.mcap" --config "$work/config.yaml" --rate 0 || {
+    "$heli" replay "$work/run/run.mcap" --config "$work/config.yaml" --rate 0 2>"$work/replay.log" || {
       echo "replay: exit code $?"
+      cat "$work/replay.log"
       exit 1
     }
-    sleep 1
+    cat "$work/replay.log"
+    # It reports what the readers acknowledged: every message of the file.
+    total=$(grep -o "delivered [0-9]* of [0-9]*" "$work/replay.log")
+    [[ $(echo "$total" | awk '{print $2}') == $(echo "$total" | awk '{print $4}') ]] || { echo "not all delivered: $total"; exit 1; }
     kill -INT "$recorder"
     wait "$recorder"
     cat "$work/recorder.log"
@@ -86,7 +93,18 @@ case $mode in
     set -e
     [[ $rc == 2 ]] || { echo "replay of an invalid file: exit code $rc, expected 2"; exit 1; }
     grep -q "not an MCAP file" "$work/bad.log" || { cat "$work/bad.log"; exit 1; }
-    # A truncated file replays what is complete.
+    # Nobody listening (domain 112 of this test alone): nothing is published, and the exit code
+    # and the message say so.
+    printf 'dds: {domain: 112}\n' >"$work/nobody.yaml"
+    set +e
+    "$heli" replay "$work/run/run.mcap" --config "$work/nobody.yaml" --reader-timeout 2 2>"$work/nobody.log"
+    rc=$?
+    set -e
+    [[ $rc == 3 ]] || { cat "$work/nobody.log"; echo "replay with no reader: exit code $rc, expected 3"; exit 1; }
+    grep -q "0 reader(s) matched within 2 s" "$work/nobody.log" || { cat "$work/nobody.log"; exit 1; }
+    # A truncated file replays what is complete (to a monitor: replay needs a reader).
+    "$heli" monitor --config "$work/config.yaml" --quiet 2>"$work/monitor.log" &
+    pids+=($!)
     head -c 300000 "$work/run/run.mcap" >"$work/truncated.mcap"
     "$heli" replay "$work/truncated.mcap" --config "$work/config.yaml" --rate 0 2>"$work/truncated.log" || {
       echo "replay of a truncated file: exit code $?"
@@ -123,11 +141,31 @@ case $mode in
     cat "$work/recorder.log"
     echo "recorder exit code $rc after SIG$signal; $(stat -c %s "$work/live.mcap") bytes"
     if [[ $signal == KILL ]]; then
-      check "$work/live.mcap" --stream --min-chunks 4 --min-messages 100
+      check "$work/live.mcap" --stream --min-chunks 4 --min-messages 100 --covers 2
     else
       [[ $rc == 0 ]] || { echo "recorder exit code $rc after SIGINT"; exit 1; }
       check "$work/live.mcap" --min-chunks 4 --min-messages 100
     fi
+    ;;
+
+  killed-recorder)
+    # A real-time run whose recorder is killed (SIGKILL) at t = 6 s: the launcher fails the run with
+    # 17 and names the missing samples; what the recorder wrote holds every sample up to t = 5 s.
+    printf 'duration: 9\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 1, theta: 0.1, psi: 0.1}\n' >"$work/scenario.yaml"
+    set +e
+    "$heli" sim --realtime --config "$work/config.yaml" --scenario "$work/scenario.yaml" --record "$work/run" \
+      --fault recorder:kill@6 >"$work/sim.log" 2>&1
+    rc=$?
+    set -e
+    [[ $rc == 17 ]] || { cat "$work/sim.log"; echo "heli sim: exit code $rc, expected 17 (incomplete recording)"; exit 1; }
+    grep -q "the recording of heli/measurement misses" "$work/sim.log" || { cat "$work/sim.log"; exit 1; }
+    for topic in measurement state_estimate actuator_command controller_status plant_truth; do
+      awk -F, -v need=100 'NR == 1 { for (i = 1; i <= NF; ++i) if ($i == "k") c = i; next }
+        { if ($c != NR - 2) bad = 1; last = $c }
+        END { if (bad || last < need) { print FILENAME ": not k = 0.." need " without a gap (last k " last ")"; exit 1 } }' \
+        "$work/run/$topic.csv"
+    done
+    check "$work/run/run.mcap" --stream --covers 5
     ;;
 
   *)

@@ -89,7 +89,10 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   ASSERT_GT(board, 0);
   kill(board, SIGUSR1);
   ASSERT_TRUE(sim.wait(60));
-  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  // Samples were flown with the motors off: the run says where and exits with its own code.
+  ASSERT_EQ(sim.exit_code(), 16) << sim.err();
+  EXPECT_NE(sim.out().find(" in failsafe from k="), std::string::npos) << sim.out();
+  EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
   const std::string log = sim.err();
   const double unplugged = logged_time(log, "UART unplugged for 1 s"), failsafe = logged_time(log, R"(board state 3 \(fault 1\))");
   ASSERT_FALSE(std::isnan(unplugged)) << log;

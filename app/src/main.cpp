@@ -98,6 +98,11 @@ int main(int argc, char** argv) {
   sim->add_option("--mode", sim_mode, "host: estimator and MPC on the host; onboard: on the board (the paper's mode)")
       ->check(CLI::IsMember({"host", "onboard"}));
   sim->add_option("--speed", sim_options.speed, "virtual board: board time per wall time")->check(heli::finite_range(0.1, 20.0));
+  std::vector<std::string> fault_texts;
+  sim->add_option("--fault", fault_texts,
+                  "NODE:ACTION@T (repeatable): at T s of the flight, kill (SIGKILL), stop (SIGSTOP), cont (SIGCONT) or "
+                  "restart NODE (plant, estimator, controller, standby, setpoints, recorder, gateway, board)");
+  sim->footer(heli::kSimExitCodes);
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
@@ -144,6 +149,8 @@ int main(int argc, char** argv) {
   monitor->add_option("--record", monitor_options.record_dir, "write one CSV per topic and run.mcap into this folder, or only this file if it ends in .mcap");
   monitor->add_flag("--quiet", quiet, "do not print the live table");
   monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
+  monitor->add_flag("--append", monitor_options.append,
+                    "continue the CSV files of the --record folder (a restarted recorder); MCAP into the first free run-N.mcap");
   std::string wait_topics;
   monitor->add_option("--wait-for-topics", wait_topics, "comma-separated topics (without heli/) that must have a writer before it is ready");
 
@@ -158,6 +165,12 @@ int main(int argc, char** argv) {
   add_common(replay, common);
   replay->add_option("FILE", replay_options.file, "MCAP file written by heli monitor --record or heli sim")->required();
   replay->add_option("--rate", replay_options.rate, "speed: 2 = twice as fast, 0 = as fast as possible (default 1)");
+  replay->add_option("--readers", replay_options.readers, "matched readers each topic needs before publishing (default 1)")
+      ->check(CLI::Range(1, 1000));
+  replay->add_option("--reader-timeout", replay_options.reader_timeout, "s to wait for those readers (default 10)")
+      ->check(heli::finite_range(0.0, 3600.0));
+  replay->footer("Exit codes: 0 every message acknowledged by every matched reader; 1 some were not; 2 missing or invalid "
+                 "file; 3 a topic had too few readers within --reader-timeout (nothing published); 130 interrupted.");
 
   auto* board_sim = app.add_subcommand("board-sim", "the firmware on a virtual board: nonlinear plant, UART on a pseudo-terminal");
   heli::BoardSimOptions board_options;
@@ -264,6 +277,15 @@ int main(int argc, char** argv) {
       if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
         std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
         return 2;
+      }
+      for (const std::string& text : fault_texts) {
+        heli::Fault fault;
+        std::string why;
+        if (!heli::parse_fault(text, fault, why)) {
+          std::cerr << "heli: " << why << "\n";
+          return 2;
+        }
+        sim_options.faults.push_back(fault);
       }
       return heli::run_sim(sim_options, c, scenario);
     }

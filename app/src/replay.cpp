@@ -196,7 +196,10 @@ class TopicPublisher {
   virtual ~TopicPublisher() = default;
   virtual bool publish(const std::uint8_t* data, std::size_t size) = 0;
   virtual int matched() const = 0;
-  virtual void wait_acknowledged(double timeout_s) = 0;
+  // Waits until every matched reader acknowledged every write; true if they did in time.
+  virtual bool wait_acknowledged(double timeout_s) = 0;
+  virtual const char* topic() const = 0;
+  long written = 0, acknowledged = 0;  // acknowledged: by every matched reader
 };
 
 template <class T>
@@ -206,19 +209,23 @@ class TypedPublisher : public TopicPublisher {
   bool publish(const std::uint8_t* data, std::size_t size) override {
     // Writers keep the last kLoopWriterDepth samples: faster than the readers acknowledge, older
     // ones would be overwritten before they are delivered, so wait for acknowledgements first.
-    if (++unacknowledged_ >= topics::kLoopWriterDepth / 2) {
-      writer_.wait_acknowledged(1.0);
-      unacknowledged_ = 0;
-    }
-    return from_cdr_bytes(data, size, sample_) && writer_.write(sample_);
+    if (written - acknowledged >= topics::kLoopWriterDepth / 2) wait_acknowledged(5.0);
+    if (!from_cdr_bytes(data, size, sample_) || !writer_.write(sample_)) return false;
+    ++written;
+    return true;
   }
   int matched() const override { return writer_.matched(); }
-  void wait_acknowledged(double timeout_s) override { writer_.wait_acknowledged(timeout_s); }
+  // With no reader matched, DDS would call everything acknowledged: nothing was delivered.
+  bool wait_acknowledged(double timeout_s) override {
+    if (writer_.matched() == 0 || !writer_.wait_acknowledged(timeout_s)) return false;
+    acknowledged = written;
+    return true;
+  }
+  const char* topic() const override { return topics::Traits<T>::name; }
 
  private:
   Writer<T> writer_;
   T sample_;
-  int unacknowledged_ = 0;
 };
 
 template <class T>
@@ -284,15 +291,23 @@ int run_replay(const Config& config, const ReplayOptions& options) {
   std::vector<McapContents::Message> order = file.messages;
   std::stable_sort(order.begin(), order.end(), [](const auto& a, const auto& b) { return a.log_time < b.log_time; });
 
-  // Give discovery a moment, so that readers already running get every topic from its first
-  // message (a writer that has not matched a reader yet would lose what it writes).
-  wait_until(
+  // Every topic waits for its readers (discovery takes up to ~3 s on a loaded machine): a writer
+  // that has not matched a reader yet would lose what it writes.
+  const bool matched = wait_until(
       [&] {
         for (const auto& [id, p] : publishers)
-          if (p && p->matched() == 0) return false;
+          if (p && p->matched() < options.readers) return false;
         return true;
       },
-      2.0);
+      options.reader_timeout);
+  if (!matched) {
+    if (stop_requested()) return 130;
+    for (const auto& [id, p] : publishers)
+      if (p && p->matched() < options.readers)
+        log->error("{}: {} reader(s) matched within {} s, {} needed: nothing replayed", p->topic(), p->matched(),
+                   options.reader_timeout, options.readers);
+    return 3;
+  }
 
   const double start = wall_seconds();
   const std::uint64_t t0 = order.front().log_time;
@@ -317,14 +332,20 @@ int run_replay(const Config& config, const ReplayOptions& options) {
     else
       ++failed;
   }
-  for (auto& [id, p] : publishers)
-    if (p) p->wait_acknowledged(2.0);
-  log->info("replayed {} of {} messages ({} s of log time in {:.2f} s){}{}{}", sent, order.size(),
-            double(order.back().log_time - t0) * 1e-9, wall_seconds() - start,
+  long acknowledged = 0;
+  for (auto& [id, p] : publishers) {
+    if (!p) continue;
+    if (p->written > p->acknowledged && !p->wait_acknowledged(options.ack_timeout))
+      log->error("{}: {} of {} messages not acknowledged by its {} reader(s) within {} s", p->topic(),
+                 p->written - p->acknowledged, p->written, p->matched(), options.ack_timeout);
+    acknowledged += p->acknowledged;
+  }
+  log->info("delivered {} of {} messages (acknowledged by every reader; {} s of log time in {:.2f} s){}{}{}", acknowledged,
+            order.size(), double(order.back().log_time - t0) * 1e-9, wall_seconds() - start,
             failed ? ", " + std::to_string(failed) + " could not be deserialized or written" : "",
             skipped ? ", " + std::to_string(skipped) + " on skipped channels" : "", interrupted ? ", interrupted" : "");
   if (interrupted) return 130;
-  return failed ? 1 : 0;
+  return failed || acknowledged < sent ? 1 : 0;
 }
 
 }  // namespace heli

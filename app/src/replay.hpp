@@ -41,10 +41,15 @@ McapContents read_mcap(const std::string& path);
 
 struct ReplayOptions {
   std::string file;
-  double rate = 1.0;  // 2 = twice as fast; 0 = as fast as possible
+  double rate = 1.0;            // 2 = twice as fast; 0 = as fast as possible
+  int readers = 1;              // matched readers each topic needs before anything is published
+  double reader_timeout = 10;   // s, for those readers
+  double ack_timeout = 10;      // s, for the last acknowledgements
 };
 
-// 0 done, 2 missing or invalid file, 130 interrupted.
+// 0 every message acknowledged by every matched reader; 1 some were not (or could not be
+// written); 2 missing or invalid file; 3 a topic had too few readers (nothing published);
+// 130 interrupted.
 int run_replay(const Config& config, const ReplayOptions& options);
 
 }  // namespace heli

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
+#include <set>
 
 #include "heli/monitor/csv_table.hpp"
 
@@ -38,11 +40,151 @@ const Reference* reference_for(const StepWindow& w) {
   return nullptr;
 }
 
+SampleRef sample_at(const CsvTable& t, std::size_t row) {
+  return {long(t.column("epoch")[row]), long(t.column("k")[row]), t.column("stamp")[row]};
+}
+
+FailsafeReport plant_failsafe(const CsvTable& truth) {
+  FailsafeReport r;
+  const auto& failsafe = truth.column("failsafe");
+  for (std::size_t i = 0; i < failsafe.size(); ++i) {
+    if (failsafe[i] == 0) continue;
+    if (r.samples++ == 0) r.first = sample_at(truth, i);
+  }
+  if (r.samples > 0) r.source = "plant";
+  return r;
+}
+
+// The measurements of the epoch from the first failsafe sample on (the board's failsafe latches
+// until it is re-armed, which starts a new epoch). Seen only in the recording (the launcher
+// missed it): the link_status rows in failsafe, each at least one sample.
+FailsafeReport board_failsafe_of(const std::string& dir, FailsafeReport seen) {
+  if (seen.first.valid() && std::filesystem::exists(dir + "/measurement.csv")) {
+    const CsvTable m = CsvTable::read(dir + "/measurement.csv");
+    seen.samples = 0;
+    for (std::size_t i = 0; i < m.rows(); ++i) {
+      const SampleRef s = sample_at(m, i);
+      seen.samples += s.epoch == seen.first.epoch && s.k >= seen.first.k;
+    }
+    seen.samples = std::max<std::size_t>(seen.samples, 1);
+    return seen;
+  }
+  if (!std::filesystem::exists(dir + "/link_status.csv")) return seen;
+  const CsvTable link = CsvTable::read(dir + "/link_status.csv");
+  seen.samples = 0;
+  for (double state : link.column("board_state")) seen.samples += state == 3;
+  if (seen.samples > 0) seen.source = "board";
+  return seen;
+}
+
+using SampleKey = std::pair<long, long>;  // (epoch, k)
+
+std::map<SampleKey, int> sample_counts(const CsvTable& t) {
+  std::map<SampleKey, int> counts;
+  const bool epochs = t.has("epoch");
+  for (std::size_t i = 0; i < t.rows(); ++i) ++counts[{epochs ? long(t.column("epoch")[i]) : 0, long(t.column("k")[i])}];
+  return counts;
+}
+
+// "k 839..845, 900 (epoch 1); ..." for the first few ranges of `keys` (sorted).
+std::string ranges_of(const std::vector<SampleKey>& keys) {
+  std::string out;
+  int shown = 0;
+  for (std::size_t i = 0; i < keys.size() && shown < 8; ++shown) {
+    std::size_t j = i;
+    while (j + 1 < keys.size() && keys[j + 1].first == keys[i].first && keys[j + 1].second == keys[j].second + 1) ++j;
+    if (!out.empty()) out += ", ";
+    out += "k " + std::to_string(keys[i].second) + (j > i ? ".." + std::to_string(keys[j].second) : "") + " (epoch " +
+           std::to_string(keys[i].first) + ")";
+    i = j + 1;
+  }
+  if (shown == 8 && !keys.empty()) out += ", ...";
+  return out;
+}
+
+// Compares a topic's rows with the samples it must have: each `required` once.
+RecordingGap compare(const std::string& topic, const std::map<SampleKey, int>& rows, const std::set<SampleKey>& required) {
+  RecordingGap gap;
+  gap.topic = topic;
+  std::vector<SampleKey> missing;
+  for (const SampleKey& key : required)
+    if (rows.count(key) == 0) missing.push_back(key);
+  for (const auto& [key, n] : rows) gap.duplicates += std::size_t(std::max(0, n - 1));
+  gap.missing = missing.size();
+  gap.missing_k = ranges_of(missing);
+  return gap;
+}
+
 }  // namespace
+
+std::vector<RecordingGap> check_recording(const std::string& dir, const std::vector<std::string>& topics,
+                                          const FlightSpans& flown_live) {
+  std::map<std::string, std::map<SampleKey, int>> rows;
+  std::map<std::string, CsvTable> tables;
+  for (const std::string& topic : topics) {
+    const std::string path = dir + "/" + topic + ".csv";
+    rows[topic];  // a topic with no file has no rows
+    if (!std::filesystem::exists(path) || std::filesystem::file_size(path) == 0) continue;
+    tables.emplace(topic, CsvTable::read(path));
+    rows[topic] = sample_counts(tables.at(topic));
+  }
+  const auto listed = [&](const char* topic) { return rows.count(topic) > 0; };
+  // The flight: per epoch, every k from the first to the last the plant (or gateway) published.
+  FlightSpans span = flown_live;
+  for (const char* topic : {"measurement", "plant_truth"}) {
+    if (!listed(topic)) continue;
+    for (const auto& [key, n] : rows[topic]) {
+      auto [it, fresh] = span.try_emplace(key.first, key.second, key.second);
+      it->second.first = std::min(it->second.first, key.second);
+      it->second.second = std::max(it->second.second, key.second);
+    }
+  }
+  std::map<std::string, std::set<SampleKey>> required;
+  if (listed("plant_truth")) {
+    std::set<SampleKey> flown;
+    for (const auto& [epoch, range] : span)
+      for (long k = range.first; k <= range.second; ++k) flown.insert({epoch, k});
+    required["measurement"] = required["plant_truth"] = flown;
+  } else {
+    // A board's k runs on while its link is down: the measurements the estimates answer, and the
+    // last one of each epoch the launcher saw.
+    for (const auto& [key, n] : rows["state_estimate"]) required["measurement"].insert(key);
+    for (const auto& [epoch, range] : flown_live) required["measurement"].insert({epoch, range.second});
+  }
+  std::set<SampleKey> commands;
+  for (const auto& [key, n] : rows["actuator_command"]) commands.insert(key);
+  if (listed("plant_truth") && tables.count("plant_truth")) {
+    const CsvTable& truth = tables.at("plant_truth");
+    for (std::size_t i = 0; i < truth.rows(); ++i)
+      if (truth.column("command_latency")[i] >= 0) commands.insert({long(truth.column("epoch")[i]), long(truth.column("k")[i])});
+  }
+  if (listed("actuator_command")) required["actuator_command"] = commands;
+  if (listed("state_estimate")) required["state_estimate"] = commands;
+  if (listed("controller_status"))  // a status has no epoch: one per command, by k
+    for (const SampleKey& key : commands) required["controller_status"].insert({0, key.second});
+  std::vector<RecordingGap> gaps;
+  for (const std::string& topic : topics) {
+    RecordingGap gap = compare(topic, rows[topic], required[topic]);
+    if (topic == "controller_status") gap.duplicates = 0;  // k repeats across epochs
+    if (gap.missing > 0 || gap.duplicates > 0) gaps.push_back(gap);
+  }
+  return gaps;
+}
+
+std::string describe(const FailsafeReport& f) {
+  if (f.samples == 0) return "no sample flown in failsafe";
+  char text[256];
+  if (f.first.valid())
+    std::snprintf(text, sizeof text, "%s in failsafe from k=%ld (epoch %ld, t=%.2f s): %zu samples flown in failsafe",
+                  f.source.c_str(), f.first.k, f.first.epoch, f.first.stamp, f.samples);
+  else
+    std::snprintf(text, sizeof text, "%s in failsafe (%zu status reports; the sample is not known)", f.source.c_str(), f.samples);
+  return text + (f.reason.empty() ? std::string() : ": " + f.reason);
+}
 
 // A board run has no ground truth and, with the MPC on the board, no host commands: the
 // figures then come from the measurements and the board's telemetry.
-RunSummary summarize_run(const std::string& dir, const Scenario& scenario) {
+RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const FailsafeReport& board_failsafe) {
   const auto exists = [&](const char* name) { return std::filesystem::exists(dir + "/" + name); };
   const CsvTable outputs = CsvTable::read(dir + (exists("plant_truth.csv") ? "/plant_truth.csv" : "/measurement.csv"));
   const bool host_commands = exists("actuator_command.csv");
@@ -77,8 +219,7 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario) {
   }
   if (host_commands)
     for (double h : commands.column("held")) s.held += h != 0;
-  if (exists("plant_truth.csv"))
-    for (double f : outputs.column("failsafe")) s.failsafe_samples += f != 0;
+  s.failsafe = exists("plant_truth.csv") ? plant_failsafe(outputs) : board_failsafe_of(dir, board_failsafe);
   s.solve_time = percentiles(status.column("solve_time"));
   if (exists("plant_truth.csv")) {
     std::vector<double> latency;
@@ -109,8 +250,9 @@ void print_run_summary(std::ostream& out, const RunSummary& s, const std::string
   std::snprintf(line, sizeof line,
                 "\nsamples %zu; max |du| %.3f %%/sample; Vm_p %.2f..%.2f %%; Vm_y %.2f..%.2f %%; held %zu; "
                 "failsafe samples %zu\n",
-                s.samples, s.max_du, s.min_u[0], s.max_u[0], s.min_u[1], s.max_u[1], s.held, s.failsafe_samples);
+                s.samples, s.max_du, s.min_u[0], s.max_u[0], s.min_u[1], s.max_u[1], s.held, s.failsafe.samples);
   out << line;
+  if (s.failsafe.samples > 0) out << "FAILSAFE: " << describe(s.failsafe) << "\n";
   std::snprintf(line, sizeof line, "MPC step (gradient + bounds + solve): median %.2f us, p99 %.2f us, max %.2f us\n",
                 s.solve_time.median * 1e6, s.solve_time.p99 * 1e6, s.solve_time.max * 1e6);
   out << line;

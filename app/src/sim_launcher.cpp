@@ -1,16 +1,20 @@
 #include "sim_launcher.hpp"
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <array>
 #include <chrono>
+#include <cmath>
 #include <csignal>
+#include <cstdio>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
-#include <cstdio>
 #include <iostream>
+#include <map>
+#include <memory>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -19,15 +23,31 @@
 #include "run_report.hpp"
 
 namespace heli {
+
+const char* const kSimExitCodes =
+    "Exit codes: 0 success; 2 bad input (nothing started); 10 the plant or gateway, 11 the estimator, 12 the "
+    "controller, 13 the set-point source, 14 the recorder, 15 the virtual board died or froze (no heartbeat); 16 "
+    "samples were flown in failsafe (plant or board); 17 the recording misses samples of the flight; 18 the run did "
+    "not end within its time limit; 130 interrupted.";
+
 namespace {
 
+using topics::NodeStateValue;
+
+constexpr int kNodeNice = -10;
+const char* const kFaultNodes[] = {"plant", "estimator", "controller", "standby", "setpoints", "recorder", "gateway", "board"};
+const char* const kFaultActions[] = {"kill", "stop", "cont", "restart"};
+
 struct Child {
-  std::string name;
+  std::string name;  // as on heli/node_state and in --fault
   std::vector<std::string> args;
-  int failure_code = 1;  // the launcher's exit code when this node fails
+  int failure_code = 1;    // the launcher's exit code when this node fails
+  bool essential = false;  // the flight cannot go on without it (plant, gateway, board)
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
+  bool killed_by_fault = false;
+  std::string stopped_by;  // the --fault that stopped it (until a cont)
 };
 
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
@@ -39,6 +59,9 @@ pid_t spawn(const std::string& exe, const std::vector<std::string>& args) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    // Above ordinary work where allowed (root or CAP_SYS_NICE): other processes on a busy machine
+    // must not starve a real-time loop past its 200 ms timeouts. Without the right, it stays 0.
+    setpriority(PRIO_PROCESS, 0, kNodeNice);
     execv(exe.c_str(), argv.data());
     _exit(127);
   }
@@ -52,7 +75,8 @@ std::string describe_exit(int status) {
 
 bool succeeded(const Child& c) { return c.exited && WIFEXITED(c.status) && WEXITSTATUS(c.status) == 0; }
 
-// Reaps every child that has exited; returns the first newly exited one (or nullptr).
+// Reaps every child that has exited; returns the first newly exited one (or nullptr). A stopped
+// child is not reported (no WUNTRACED): the heartbeat tells about those.
 Child* reap(std::vector<Child>& children) {
   Child* first = nullptr;
   for (Child& c : children) {
@@ -66,7 +90,8 @@ Child* reap(std::vector<Child>& children) {
   return first;
 }
 
-// SIGTERM to every named child still running, then waits up to `grace` s before SIGKILL.
+// SIGTERM (and SIGCONT, so a stopped child gets it) to every named child still running, then
+// waits up to `grace` s before SIGKILL.
 void stop(std::vector<Child>& children, const std::vector<std::string>& names, double grace) {
   auto selected = [&](const Child& c) {
     if (names.empty()) return true;
@@ -75,7 +100,10 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
     return false;
   };
   for (Child& c : children)
-    if (!c.exited && selected(c)) kill(c.pid, SIGTERM);
+    if (!c.exited && selected(c)) {
+      kill(c.pid, SIGTERM);
+      kill(c.pid, SIGCONT);
+    }
   const double deadline = wall_seconds() + grace;
   for (;;) {
     reap(children);
@@ -94,6 +122,14 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
     }
 }
 
+// A frozen node does not react to SIGTERM: it is killed at once, then the others stopped.
+void stop_after_freeze(std::vector<Child>& children, Child& frozen) {
+  kill(frozen.pid, SIGKILL);
+  waitpid(frozen.pid, &frozen.status, 0);
+  frozen.exited = true;
+  stop(children, {}, 5.0);
+}
+
 std::string default_run_dir() {
   const std::time_t now = std::time(nullptr);
   char name[32];
@@ -108,15 +144,243 @@ void write_scenario(const std::string& path, const Scenario& scenario) {
   for (const ScenarioStep& s : scenario.steps) out << "  - {t: " << s.t << ", theta: " << s.theta << ", psi: " << s.psi << "}\n";
 }
 
+// What the launcher sees on the domain: every node's state and heartbeat (heli/node_state, whose
+// writers offer MANUAL_BY_TOPIC liveliness asserted by each node's main loop), the flight's run
+// time (heli/measurement) and, on a board, the board's state (heli/link_status).
+class DomainWatch {
+ public:
+  // `timed_faults`: wake wait() on every measurement, so a fault is sent at its sample (a
+  // lockstep flight runs hundreds of samples a second).
+  // `Ts`, `speed`: the sample time and run time per wall time, for the run's clock while no
+  // measurement arrives.
+  DomainWatch(int domain, bool board, bool timed_faults, double Ts, double speed)
+      : Ts_(Ts),
+        speed_(speed),
+        dds_(domain, "sim"),
+        states_(dds_.reader<msg::NodeState>(ReaderHistory::all, {0, topics::kHeartbeatLease})),
+        measurements_(dds_.reader<msg::Measurement>(ReaderHistory::latest)) {
+    states_.on_liveliness([this](const fdds::InstanceHandle_t& writer, Liveliness change) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      events_.emplace_back(writer, change);
+    });
+    if (board) links_ = std::make_unique<Reader<msg::LinkStatus>>(dds_.reader<msg::LinkStatus>(ReaderHistory::all));
+    if (timed_faults) measurements_.notify(waiter_);
+  }
+  ~DomainWatch() { measurements_.on_data(nullptr); }
+
+  // Until a measurement arrives (with timed faults) or `timeout_s` passes.
+  void wait(double timeout_s) { waiter_.wait(timeout_s); }
+
+  // Liveliness changes first, then the states: a state written before a change (a node's last
+  // "finished" before its writer leaves) is then never judged by a later change.
+  void poll() {
+    std::vector<std::pair<fdds::InstanceHandle_t, Liveliness>> events;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      events.swap(events_);
+    }
+    for (const auto& [writer, change] : events) heartbeats_[writer].liveliness = change;
+    take_states();
+    take_measurements();
+    take_links();
+  }
+
+  // Its heartbeat was lost (not gone: a process that exits is the process watch's) after it was
+  // ready, and it has not finished: its main loop is frozen.
+  bool frozen(const std::string& node) const {
+    auto state = states_of_.find(node);
+    if (state == states_of_.end() || state->second == NodeStateValue::starting || state->second == NodeStateValue::finished)
+      return false;
+    bool lost = false;
+    for (const auto& [writer, h] : heartbeats_) {
+      if (h.forgotten || h.node != node) continue;
+      if (h.liveliness == Liveliness::alive) return false;
+      lost = lost || h.liveliness == Liveliness::lost;
+    }
+    return lost;
+  }
+
+  bool reached(const std::string& node, NodeStateValue state) const {
+    auto it = states_of_.find(node);
+    return it != states_of_.end() && it->second == state;
+  }
+
+  // A restarted node: the heartbeat and state of the process that was killed no longer count.
+  void forget(const std::string& node) {
+    poll();
+    for (auto& [writer, h] : heartbeats_)
+      if (h.node == node) h.forgotten = true;
+    states_of_.erase(node);
+  }
+
+  bool flying() const { return started_; }
+  // s flown since the first measurement. While measurements are late (a frozen plant or gateway),
+  // the run's clock goes on with the wall clock, as a real rig's would: a `cont` still comes.
+  double run_time() const {
+    return std::max(floor_, flown_ + lateness());
+  }
+  const SampleRef& latest() const { return latest_; }
+  const FlightSpans& spans() const { return spans_; }  // per epoch, the first and last k seen
+  // The first failsafe of the board (link_status) or of the node that drives the run.
+  const FailsafeReport& failsafe() const { return failsafe_; }
+
+ private:
+  struct Heartbeat {
+    std::string node;
+    Liveliness liveliness = Liveliness::alive;
+    bool forgotten = false;
+  };
+
+  void take_states() {
+    msg::NodeState s;
+    fdds::SampleInfo info;
+    while (states_.take(s, info)) {
+      Heartbeat& h = heartbeats_[info.publication_handle];
+      if (h.forgotten) continue;
+      h.node = s.node().to_string();
+      const auto state = static_cast<NodeStateValue>(s.state());
+      states_of_[h.node] = state;
+      if (state == NodeStateValue::failsafe && (h.node == "plant" || h.node == "gateway"))
+        note_failsafe(h.node, s.detail().to_string());
+    }
+  }
+
+  // Run time adds up across restarts of the plant (whose stamps start again from 0).
+  void take_measurements() {
+    msg::Measurement m;
+    while (measurements_.take(m)) {
+      floor_ = std::max(floor_, flown_ + lateness());  // the clock never goes back
+      if (started_ && m.stamp() > latest_.stamp) flown_ += m.stamp() - latest_.stamp;
+      started_ = true;
+      last_arrival_ = wall_seconds();
+      latest_ = {long(m.epoch()), long(m.k()), m.stamp()};
+      auto [span, fresh] = spans_.try_emplace(latest_.epoch, latest_.k, latest_.k);
+      span->second.first = std::min(span->second.first, latest_.k);
+      span->second.second = std::max(span->second.second, latest_.k);
+    }
+  }
+
+  // Run time since the latest measurement beyond two samples' worth (0 while they come in time).
+  double lateness() const {
+    if (!started_) return 0;
+    return std::max(0.0, (wall_seconds() - last_arrival_) * speed_ - 2 * Ts_);
+  }
+
+  void take_links() {
+    if (!links_) return;
+    msg::LinkStatus l;
+    while (links_->take(l))
+      if (l.board_state() == 3) note_failsafe("board", "fault " + std::to_string(l.board_fault()));
+  }
+
+  void note_failsafe(const std::string& source, const std::string& reason) {
+    if (!failsafe_.source.empty()) return;
+    failsafe_.source = source;
+    failsafe_.reason = reason;
+    failsafe_.first = latest_;
+  }
+
+  Waiter waiter_;  // before the readers that notify it
+  Participant dds_;
+  Reader<msg::NodeState> states_;
+  Reader<msg::Measurement> measurements_;
+  std::unique_ptr<Reader<msg::LinkStatus>> links_;
+  std::mutex mutex_;
+  std::vector<std::pair<fdds::InstanceHandle_t, Liveliness>> events_;  // from a DDS thread
+  std::map<fdds::InstanceHandle_t, Heartbeat> heartbeats_;      // by node_state writer
+  std::map<std::string, NodeStateValue> states_of_;
+  const double Ts_, speed_;
+  bool started_ = false;
+  double flown_ = 0, floor_ = 0, last_arrival_ = 0;  // s of stamps; s of the run's clock; wall s
+  SampleRef latest_;
+  FlightSpans spans_;
+  FailsafeReport failsafe_;
+};
+
+const char* action_name(FaultAction a) { return kFaultActions[int(a)]; }
+
+// Sends a due fault; a restart kills and spawns the node again (the watch forgets the old one).
+void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe, double run_time,
+            spdlog::logger& log) {
+  log.warn("--fault {} at t = {:.2f} s: {} the {} (pid {})", f.text, run_time, action_name(f.action), c.name, c.pid);
+  if (c.exited) return;
+  switch (f.action) {
+    case FaultAction::kill:
+      c.killed_by_fault = true;
+      kill(c.pid, SIGKILL);
+      return;
+    case FaultAction::stop:
+      c.stopped_by = f.text;
+      kill(c.pid, SIGSTOP);
+      return;
+    case FaultAction::cont:
+      c.stopped_by.clear();
+      kill(c.pid, SIGCONT);
+      return;
+    case FaultAction::restart:
+      kill(c.pid, SIGKILL);
+      waitpid(c.pid, &c.status, 0);
+      watch.forget(c.name);
+      c.stopped_by.clear();
+      if (c.name == "recorder" && c.args.back() != "--append") c.args.push_back("--append");  // keep what it wrote
+      c.pid = spawn(exe, c.args);
+      log.warn("the {} restarted (pid {})", c.name, c.pid);
+      return;
+  }
+}
+
+Child* find(std::vector<Child>& children, const std::string& name) {
+  for (Child& c : children)
+    if (c.name == name) return &c;
+  return nullptr;
+}
+
+// The loop topics whose recording must be complete (CSV names).
+std::vector<std::string> loop_topics(bool on_board, bool host_loop) {
+  if (!on_board) return {"measurement", "state_estimate", "actuator_command", "controller_status", "plant_truth"};
+  if (host_loop) return {"measurement", "state_estimate", "actuator_command", "controller_status"};
+  return {"measurement"};
+}
+
 }  // namespace
+
+bool parse_fault(const std::string& text, Fault& fault, std::string& why) {
+  const auto colon = text.find(':'), at = text.find('@');
+  const std::string nodes = "plant, estimator, controller, standby, setpoints, recorder, gateway, board";
+  if (colon == std::string::npos || at == std::string::npos || at < colon) {
+    why = "--fault " + text + ": expected NODE:ACTION@T, e.g. controller:kill@5";
+    return false;
+  }
+  fault.text = text;
+  fault.node = text.substr(0, colon);
+  const std::string action = text.substr(colon + 1, at - colon - 1), time = text.substr(at + 1);
+  bool known = false;
+  for (const char* n : kFaultNodes) known = known || fault.node == n;
+  if (!known) {
+    why = "--fault " + text + ": unknown node '" + fault.node + "' (one of " + nodes + ")";
+    return false;
+  }
+  int a = -1;
+  for (int i = 0; i < 4; ++i)
+    if (action == kFaultActions[i]) a = i;
+  if (a < 0) {
+    why = "--fault " + text + ": unknown action '" + action + "' (one of kill, stop, cont, restart)";
+    return false;
+  }
+  fault.action = FaultAction(a);
+  char* end = nullptr;
+  fault.at = std::strtod(time.c_str(), &end);
+  if (time.empty() || *end != '\0' || !std::isfinite(fault.at) || fault.at < 0) {
+    why = "--fault " + text + ": T = '" + time + "' must be a time >= 0 s of the flight";
+    return false;
+  }
+  return true;
+}
 
 int run_sim(const SimOptions& options, const Config& config, const Scenario& scenario) {
   auto log = node_logger("sim");
   const std::string dir = options.record_dir.empty() ? default_run_dir() : options.record_dir;
-  std::filesystem::create_directories(dir);
   const std::string config_file = dir + "/config.yaml", scenario_file = dir + "/scenario.yaml";
-  std::ofstream(config_file) << describe_config(config);
-  write_scenario(scenario_file, scenario);
 
   const std::vector<std::string> common = {"--config", config_file};
   auto with = [&](std::vector<std::string> head, std::vector<std::string> tail) {
@@ -133,15 +397,15 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
                                 : "measurement,state_estimate,actuator_command,controller_status,plant_truth";
   std::vector<Child> children;
   if (!on_board) {
-    children.push_back({"plant", with({"plant"}, {options.lockstep ? "--lockstep" : "--realtime", "--duration", duration, "--wait-for", peers}), 10});
+    children.push_back({"plant", with({"plant"}, {options.lockstep ? "--lockstep" : "--realtime", "--duration", duration, "--wait-for", peers}), 10, true});
   } else {
     const std::string port = options.rig == Rig::virtual_board ? dir + "/board.pty" : options.port;
     if (options.rig == Rig::virtual_board)
-      children.push_back({"board", with({"board-sim"}, {"--link", port, "--speed", std::to_string(options.speed)}), 15});
+      children.push_back({"board", with({"board-sim"}, {"--link", port, "--speed", std::to_string(options.speed)}), 15, true});
     children.push_back({"gateway", with({"gateway"}, {"--port", port, "--baud", std::to_string(options.baud), "--mode",
                                                       options.onboard_mpc ? "onboard" : "host", "--duration", duration,
                                                       "--wait-for", peers}),
-                        10});
+                        10, true});
   }
   if (host_loop) {
     children.push_back({"estimator", with({"estimator"}, {}), 11});
@@ -149,50 +413,107 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
   children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});
+  for (const Fault& f : options.faults)
+    if (find(children, f.node) == nullptr) {
+      std::string names;
+      for (const Child& c : children) names += (names.empty() ? "" : ", ") + c.name;
+      log->error("--fault {}: there is no {} in this run (its nodes: {})", f.text, f.node, names);
+      return sim_exit::bad_input;
+    }
+
+  std::filesystem::create_directories(dir);
+  std::ofstream(config_file) << describe_config(config);
+  write_scenario(scenario_file, scenario);
   const std::string exe = self_executable();
   install_stop_handlers();
   const char* kind = on_board ? (options.rig == Rig::board ? "board" : "virtual-board") : options.lockstep ? "lockstep" : "real-time";
   log->info("{} run of {} s ({}), recording to {}", kind, scenario.duration,
             host_loop ? "MPC on the host" : "MPC on the board", dir);
+  const double speed = options.rig == Rig::virtual_board ? options.speed : 1.0;
+  DomainWatch watch(config.domain, on_board, !options.faults.empty(), config.mpc.Ts, speed);
+  // Start-up (each node waits at most 30 s for its peers), the flight at its speed, the end.
+  const double time_limit = 60.0 + scenario.duration / speed;
   const double started = wall_seconds();
+  double deadline = started + time_limit;
   for (Child& c : children) c.pid = spawn(exe, c.args);
 
-  Child& driver = children[on_board && options.rig == Rig::virtual_board ? 1 : 0];  // plant or gateway
-  Child& recorder = children.back();
+  Child& driver = *find(children, on_board ? "gateway" : "plant");
+  Child& recorder = *find(children, "recorder");
+  std::vector<bool> injected(options.faults.size(), false);
   while (!stop_requested()) {
+    watch.poll();
+    for (std::size_t i = 0; i < options.faults.size(); ++i) {
+      const Fault& f = options.faults[i];
+      if (injected[i] || !watch.flying() || watch.run_time() < f.at - 1e-9) continue;
+      injected[i] = true;
+      Child& target = *find(children, f.node);
+      inject(f, target, watch, exe, watch.run_time(), *log);
+      if (f.action == FaultAction::restart && target.essential) deadline = wall_seconds() + time_limit;
+    }
     Child* done = reap(children);
     if (done == &driver && succeeded(driver)) break;
+    if (done != nullptr && done->killed_by_fault && !done->essential) {
+      log->warn("the {} is gone (killed by --fault): the run goes on without it", done->name);
+      continue;
+    }
     if (done != nullptr) {
       const int code = done->failure_code;
-      log->error("the {} (pid {}) {}: stopping the others", done->name, done->pid, describe_exit(done->status));
+      log->error("the {} (pid {}) {}{}: stopping the others", done->name, done->pid, describe_exit(done->status),
+                 done->killed_by_fault ? " (by --fault; the flight cannot go on without it)" : "");
       stop(children, {}, 5.0);
       return code;
     }
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    for (Child& c : children) {
+      if (c.exited || !watch.frozen(c.name)) continue;
+      log->error("the {} (pid {}) is frozen: no heartbeat for {:.1f} s{}: stopping every node", c.name, c.pid,
+                 topics::kHeartbeatLease, c.stopped_by.empty() ? "" : " (stopped by --fault " + c.stopped_by + ")");
+      stop_after_freeze(children, c);
+      return c.failure_code;
+    }
+    if (wall_seconds() > deadline) {
+      log->error("the run did not end within {:.0f} s (flight at t = {:.2f} s): stopping every node", time_limit,
+                 watch.run_time());
+      stop(children, {}, 5.0);
+      return sim_exit::timed_out;
+    }
+    watch.wait(0.005);
   }
   if (stop_requested()) {
     log->warn("interrupted: stopping every node");
     stop(children, {}, 5.0);
-    return 130;
+    return sim_exit::interrupted;
   }
   const double flown = wall_seconds() - started;
-  stop(children, {"estimator", "controller", "setpoints", "board"}, 5.0);
-  const double deadline = wall_seconds() + 10;  // the recorder leaves by itself once the topics are quiet
-  while (!recorder.exited && wall_seconds() < deadline) {
+  stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0);
+  const double recorder_deadline = wall_seconds() + 10;  // the recorder leaves by itself once the topics are quiet
+  while (!recorder.exited && wall_seconds() < recorder_deadline) {
     reap(children);
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   stop(children, {"recorder"}, 2.0);
   for (const Child& c : children) {
-    if (succeeded(c)) continue;
+    if (succeeded(c) || c.killed_by_fault) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));
     return c.failure_code;
   }
-  const RunSummary summary = summarize_run(dir, scenario);
-  write_report(dir);
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
-  print_run_summary(std::cout, summary, dir);
-  return 0;
+  const std::vector<RecordingGap> gaps = check_recording(dir, loop_topics(on_board, host_loop), watch.spans());
+  RunSummary summary;
+  try {
+    summary = summarize_run(dir, scenario, watch.failsafe().source == "plant" ? FailsafeReport{} : watch.failsafe());
+    write_report(dir);
+    print_run_summary(std::cout, summary, dir);
+  } catch (const std::exception& e) {
+    log->error("no step table: {}", e.what());
+  }
+  for (const RecordingGap& g : gaps)
+    log->error("the recording of heli/{} misses {} samples of the flight{}{}", g.topic, g.missing,
+               g.missing ? ": " + g.missing_k : "", g.duplicates ? " and holds " + std::to_string(g.duplicates) + " twice" : "");
+  if (summary.failsafe.samples > 0) {
+    log->error("flown in failsafe: {}", describe(summary.failsafe));
+    return sim_exit::failsafe;
+  }
+  return gaps.empty() ? sim_exit::ok : sim_exit::incomplete_recording;
 }
 
 }  // namespace heli

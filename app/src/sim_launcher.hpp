@@ -1,13 +1,28 @@
-// `heli sim`: plant, estimator, controller, set-point source and recorder as separate processes.
+// `heli sim`: plant, estimator, controller, set-point source and recorder as separate processes,
+// supervised by process and by heartbeat, with optional fault injection.
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "heli/config/config.hpp"
 
 namespace heli {
 
 enum class Rig { sim, virtual_board, board };
+
+// `--fault NODE:ACTION@T`: at T s of the flight (run time, from its first measurement) the
+// launcher sends NODE a signal: kill SIGKILL, stop SIGSTOP, cont SIGCONT, restart SIGKILL and
+// the same node started again with the same arguments.
+enum class FaultAction { kill, stop, cont, restart };
+struct Fault {
+  std::string node;  // plant, estimator, controller, standby, setpoints, recorder, gateway, board
+  FaultAction action = FaultAction::kill;
+  double at = 0;     // s of run time
+  std::string text;  // as given
+};
+// Parses "NODE:ACTION@T"; false with `why` naming what is wrong and what is allowed.
+bool parse_fault(const std::string& text, Fault& fault, std::string& why);
 
 struct SimOptions {
   std::string config_path;   // as given (the run folder gets the effective config)
@@ -18,10 +33,22 @@ struct SimOptions {
   int baud = 115200;
   bool onboard_mpc = false;  // board rigs: the board runs estimator and MPC (the paper's mode)
   double speed = 1.0;        // virtual board: board time per wall time
+  std::vector<Fault> faults;
 };
 
-// Exit codes: 0 success; 2 bad input; 130 interrupted; when a node failed: plant or gateway 10,
-// estimator 11, controller 12, setpoints 13, recorder 14, virtual board 15.
+// The exit codes of `heli sim` (README and `heli sim --help` list the same).
+namespace sim_exit {
+constexpr int ok = 0;
+constexpr int bad_input = 2;
+constexpr int node_failed = 10;  // + i: plant or gateway 10, estimator 11, controller 12,
+                                 // setpoints 13, recorder 14, virtual board 15 (died or froze)
+constexpr int failsafe = 16;     // some sample was flown in failsafe (plant or board)
+constexpr int incomplete_recording = 17;  // a loop topic misses samples of the flight
+constexpr int timed_out = 18;    // the run did not end within its time limit
+constexpr int interrupted = 130;
+}  // namespace sim_exit
+extern const char* const kSimExitCodes;  // the list above, for --help
+
 int run_sim(const SimOptions& options, const Config& config, const Scenario& scenario);
 
 }  // namespace heli

@@ -5,7 +5,9 @@
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 
+#include <algorithm>
 #include <cstdlib>
+#include <fstream>
 
 namespace heli {
 namespace {
@@ -23,8 +25,12 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options)
   qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
   qos.liveliness().lease_duration = duration(1.0);
   qos.liveliness().announcement_period = duration(0.25);
+  if (options.heartbeat_lease > 0) {
+    qos.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
+    qos.liveliness().lease_duration = duration(options.heartbeat_lease);
+  }
   if (qos_class == topics::QosClass::loop) {
-    qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+    qos.durability().kind = options.durable ? fdds::TRANSIENT_LOCAL_DURABILITY_QOS : fdds::VOLATILE_DURABILITY_QOS;
     if (options.deadline > 0) qos.deadline().period = duration(options.deadline);
     return;
   }
@@ -42,6 +48,21 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options)
   }
 }
 
+// A loop topic is keyless (one instance): room for kLoopWriterDepth samples of it, as much as a
+// writer keeps for a reader that lags.
+void keep_loop_samples(fdds::ResourceLimitsQosPolicy& limits) {
+  limits.max_instances = 1;
+  limits.max_samples = topics::kLoopWriterDepth;
+  limits.max_samples_per_instance = topics::kLoopWriterDepth;
+}
+
+// 4 MiB, or as much as the system allows (net.core.rmem_max); its default is 208 KiB.
+std::uint32_t socket_buffer_bytes() {
+  std::uint64_t max = 0;
+  std::ifstream("/proc/sys/net/core/rmem_max") >> max;
+  return std::uint32_t(std::min<std::uint64_t>(max > 0 ? max : 212992, 4u << 20));
+}
+
 }  // namespace
 
 Participant::Participant(int domain, const std::string& name, fdds::DomainParticipantListener* listener) {
@@ -53,7 +74,11 @@ Participant::Participant(int domain, const std::string& name, fdds::DomainPartic
   // controller on another host needs anyway.
   if (std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE") == nullptr) {
     qos.transport().use_builtin_transports = false;
-    qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>());
+    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+    // A process starved of CPU for a moment (a loaded machine) must not lose datagrams from a
+    // full socket buffer: each loss costs a heartbeat period before the reliable writer resends.
+    udp->receiveBufferSize = socket_buffer_bytes();
+    qos.transport().user_transports.push_back(udp);
   }
   participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
@@ -82,20 +107,29 @@ fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {
 
 fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const QosOptions& options) const {
   fdds::DataWriterQos qos = publisher_->get_default_datawriter_qos();
+  // Loop writers keep their samples for a recorder that matches late; loop readers ask for none.
+  QosOptions durable = options;
+  durable.durable = true;
   qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = topics::kLoopWriterDepth;
-  // A fast heartbeat lets wait_acknowledged() return within ~0.1 s instead of the default 3 s.
-  qos.reliable_writer_qos().times.heartbeatPeriod = duration(0.1);
-  common_qos(qos, qos_class, options);
+  if (qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
+  // A fast heartbeat lets wait_acknowledged() return within ~0.1 s instead of the default 3 s;
+  // on the loop it is what a lost datagram costs before the writer resends it, so 25 ms there,
+  // well inside the 200 ms failsafe window.
+  qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.1);
+  common_qos(qos, qos_class, durable);
   return qos;
 }
 
 fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHistory history,
                                             const QosOptions& options) const {
   fdds::DataReaderQos qos = subscriber_->get_default_datareader_qos();
-  qos.history().kind = history == ReaderHistory::all ? fdds::KEEP_ALL_HISTORY_QOS : fdds::KEEP_LAST_HISTORY_QOS;
+  qos.history().kind = history == ReaderHistory::latest ? fdds::KEEP_LAST_HISTORY_QOS : fdds::KEEP_ALL_HISTORY_QOS;
   qos.history().depth = 1;
-  common_qos(qos, qos_class, options);
+  if (history != ReaderHistory::latest && qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
+  QosOptions durable = options;
+  durable.durable = history == ReaderHistory::record;
+  common_qos(qos, qos_class, durable);
   return qos;
 }
 

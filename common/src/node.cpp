@@ -5,18 +5,32 @@
 #include <atomic>
 #include <csignal>
 #include <random>
+#include <mutex>
 
 namespace heli {
 namespace {
 std::atomic<bool> g_stop{false};
 void on_signal(int) { g_stop = true; }
+
+// The node whose heartbeat this process beats, and the thread that beats it (its main thread).
+std::mutex g_heartbeat_mutex;
+NodeLifecycle* g_heartbeat = nullptr;
+std::thread::id g_heartbeat_thread;
 }  // namespace
+
+void beat_heartbeat() {
+  std::lock_guard<std::mutex> lock(g_heartbeat_mutex);
+  if (g_heartbeat != nullptr && std::this_thread::get_id() == g_heartbeat_thread) g_heartbeat->beat();
+}
 
 void install_stop_handlers() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 }
-bool stop_requested() { return g_stop; }
+bool stop_requested() {
+  beat_heartbeat();
+  return g_stop;
+}
 
 std::shared_ptr<spdlog::logger> node_logger(const std::string& node) {
   auto log = spdlog::get(node);
@@ -39,8 +53,25 @@ std::uint32_t new_epoch() {
 
 NodeLifecycle::NodeLifecycle(Participant& participant, std::string node,
                              std::shared_ptr<spdlog::logger> log)
-    : node_(std::move(node)), log_(std::move(log)), writer_(participant.writer<msg::NodeState>()) {
+    : node_(std::move(node)),
+      log_(std::move(log)),
+      writer_(participant.writer<msg::NodeState>({0, topics::kHeartbeatLease})) {
   set(topics::NodeStateValue::starting, "waiting for peers");
+  std::lock_guard<std::mutex> lock(g_heartbeat_mutex);
+  g_heartbeat = this;
+  g_heartbeat_thread = std::this_thread::get_id();
+}
+
+NodeLifecycle::~NodeLifecycle() {
+  std::lock_guard<std::mutex> lock(g_heartbeat_mutex);
+  if (g_heartbeat == this) g_heartbeat = nullptr;
+}
+
+void NodeLifecycle::beat() {
+  const double now = wall_seconds();
+  if (now - last_beat_ < topics::kHeartbeatPeriod) return;
+  last_beat_ = now;
+  writer_.assert_liveliness();
 }
 
 void NodeLifecycle::set(topics::NodeStateValue state, const std::string& detail) {

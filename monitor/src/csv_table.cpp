@@ -32,6 +32,7 @@ CsvTable CsvTable::read(const std::string& path) {
   std::istringstream header(line);
   while (std::getline(header, cell, ',')) order.push_back(&t.columns_[cell]);
   for (std::size_t row = 2; std::getline(in, line); ++row) {
+    if (in.eof()) break;  // a last line without its newline was cut off (a killed recorder)
     std::istringstream cells(line);
     std::size_t i = 0;
     for (; i < order.size() && std::getline(cells, cell, ','); ++i) order[i]->push_back(number(cell, path, row, i + 1));

@@ -20,14 +20,24 @@ namespace {
 
 using topics::NodeStateValue;
 
+// CSV rows are written at least this often (MCAP chunks every 0.25 s): a recorder that is killed
+// loses at most the last second.
+constexpr double kFlushPeriod = 0.5;  // s
+
 // `--record PATH`: PATH ending in ".mcap" is that MCAP file alone; any other PATH is a folder of
 // CSV files plus PATH/run.mcap.
 bool is_mcap_path(const std::string& path) {
   return path.size() > 5 && path.compare(path.size() - 5, 5, ".mcap") == 0;
 }
 std::string csv_dir_of(const std::string& record) { return is_mcap_path(record) ? std::string() : record; }
-std::string mcap_path_of(const std::string& record) {
-  return record.empty() || is_mcap_path(record) ? record : record + "/run.mcap";
+// A restarted recorder (append) keeps the file of the one before: it writes the first free of
+// run.mcap, run-2.mcap, ...
+std::string mcap_path_of(const std::string& record, bool append) {
+  if (record.empty()) return record;
+  const std::string base = is_mcap_path(record) ? record.substr(0, record.size() - 5) : record + "/run";
+  std::string path = base + ".mcap";
+  for (int n = 2; append && std::filesystem::exists(path); ++n) path = base + "-" + std::to_string(n) + ".mcap";
+  return path;
 }
 
 // The part of a monitored topic that does not depend on its type.
@@ -51,7 +61,8 @@ class Channel {
 template <class T>
 class TypedChannel : public Channel {
  public:
-  TypedChannel(Participant& dds, const std::string& record_dir) : reader_(dds.reader<T>(ReaderHistory::all)) {
+  TypedChannel(Participant& dds, const std::string& record_dir, bool append)
+      : reader_(dds.reader<T>(ReaderHistory::record)), append_(append) {
     if (csv_dir_of(record_dir).empty()) return;
     std::string file = topics::Traits<T>::name;
     path_ = record_dir + "/" + file.substr(file.find('/') + 1) + ".csv";
@@ -76,22 +87,34 @@ class TypedChannel : public Channel {
   std::function<void(const T&)> observe;  // what the summary lines need from this topic
   int writers() const override { return reader_.matched(); }
   const char* name() const override { return topics::Traits<T>::name; }
+  // Whole rows only, in one write: a recorder killed at any moment leaves complete lines.
   void flush() override {
-    if (csv_.is_open()) csv_.flush();
+    if (!csv_.is_open() || pending_.empty()) return;
+    csv_.write(pending_.data(), std::streamsize(pending_.size()));
+    csv_.flush();
+    if (!csv_) throw std::runtime_error("cannot write " + path_);
+    pending_.clear();
   }
   void record_to(McapWriter& mcap, double start) override {
     mcap_ = std::make_unique<McapTopic<T>>(mcap);
     mcap_start_ = start;
   }
 
-  // The file appears with the topic's first sample: a run folder lists what was published.
+  // The file appears with the topic's first sample: a run folder lists what was published. A
+  // restarted recorder (append) continues the files of the run. Rows wait in `pending_` for flush().
   void record(const T& sample) {
     if (!csv_.is_open()) {
-      csv_.open(path_);
+      const bool continued = append_ && std::filesystem::exists(path_) && std::filesystem::file_size(path_) > 0;
+      csv_.rdbuf()->pubsetbuf(nullptr, 0);  // unbuffered: flush() decides when bytes are written
+      csv_.open(path_, continued ? std::ios::app : std::ios::trunc);
       if (!csv_) throw std::runtime_error("cannot write " + path_);
-      write_csv_header(csv_, sample);
+      std::ostringstream header;
+      if (!continued) write_csv_header(header, sample);
+      pending_ += header.str();
     }
-    write_csv_row(csv_, sample);
+    std::ostringstream row;
+    write_csv_row(row, sample);
+    pending_ += row.str();
   }
 
   // "field=value ..." of the latest sample, from its CSV layout.
@@ -116,8 +139,10 @@ class TypedChannel : public Channel {
   T sample_;
   bool has_sample_ = false;
   double last_sent_ = 0;
+  bool append_;
   std::string path_;
   std::ofstream csv_;
+  std::string pending_;
   std::unique_ptr<McapTopic<T>> mcap_;
   double mcap_start_ = 0;
 };
@@ -147,7 +172,8 @@ class MonitorNode {
         node_(config.domain, name_, &discovery_) {
     if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
     topics::for_each_data_topic([&](auto topic) {
-      channels_.push_back(std::make_unique<TypedChannel<typename decltype(topic)::type>>(node_.dds, options.record_dir));
+      channels_.push_back(
+          std::make_unique<TypedChannel<typename decltype(topic)::type>>(node_.dds, options.record_dir, options.append));
     });
     channel<msg::StateEstimate>().observe = [this](const msg::StateEstimate& e) {
       char text[128];
@@ -168,7 +194,7 @@ class MonitorNode {
       link_line_ = text;
     };
     if (options.live) live_ = std::make_unique<LiveView>();
-    if (const std::string mcap = mcap_path_of(options.record_dir); !mcap.empty()) {
+    if (const std::string mcap = mcap_path_of(options.record_dir, options.append); !mcap.empty()) {
       const std::filesystem::path parent = std::filesystem::path(mcap).parent_path();
       if (!parent.empty()) std::filesystem::create_directories(parent);
       const double start = wall_seconds();
@@ -182,11 +208,16 @@ class MonitorNode {
     if (!options_.wait_for_topics.empty() && !wait_for_writers()) return stop_requested() ? 0 : 1;
     node_.lifecycle.set(NodeStateValue::ready, options_.record_dir.empty() ? "watching" : "recording to " + options_.record_dir);
     double next_report = wall_seconds() + options_.period, last_data = wall_seconds();
+    double next_flush = wall_seconds() + kFlushPeriod;
     // Polled in batches, not woken per sample: the readers keep every sample, and a wake-up per
     // sample would take CPU from the loop being watched.
     while (!stop_requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
       if (poll_all() > 0) last_data = wall_seconds();
+      if (wall_seconds() >= next_flush) {
+        for (auto& c : channels_) c->flush();
+        next_flush = wall_seconds() + kFlushPeriod;
+      }
       if (live_ && live_->quit_requested()) break;
       if (live_ && wall_seconds() >= next_report) {
         report();

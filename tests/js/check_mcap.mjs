@@ -1,6 +1,6 @@
 // Reads a heli MCAP recording with third-party readers and checks it.
 //
-//   node check_mcap.mjs FILE.mcap [CSV_DIR] [--stream] [--min-chunks N] [--min-messages N]
+//   node check_mcap.mjs FILE.mcap [CSV_DIR] [--stream] [--min-chunks N] [--min-messages N] [--covers T]
 //
 // Default (a complete file): @mcap/core's McapIndexedReader (footer, summary, statistics, chunk
 // indexes, summary CRC) and, over the same bytes, McapStreamReader to the closing magic.
@@ -11,6 +11,8 @@
 // a `stamp` must have log_time = stamp in ns. With CSV_DIR (the CSV files of the same run), each
 // channel's messages are compared with <topic without heli/>.csv: row counts equal (for a
 // truncated file: no more messages than rows) and every column equal to 1e-12.
+// --covers T (a recorder killed at T + 1 s): every loop topic in the file holds every sample k from
+// 0 up to one stamped at T s or later, each once.
 // Prints a summary; exits 1 on any mismatch.
 import fs from "node:fs";
 import path from "node:path";
@@ -19,12 +21,13 @@ import { parseIDL } from "@foxglove/omgidl-parser";
 import { MessageReader } from "@foxglove/omgidl-serialization";
 
 const args = process.argv.slice(2);
-const flags = { stream: false, minChunks: 1, minMessages: 1 };
+const flags = { stream: false, minChunks: 1, minMessages: 1, covers: undefined };
 const positional = [];
 for (let i = 0; i < args.length; ++i) {
   if (args[i] === "--stream") flags.stream = true;
   else if (args[i] === "--min-chunks") flags.minChunks = Number(args[++i]);
   else if (args[i] === "--min-messages") flags.minMessages = Number(args[++i]);
+  else if (args[i] === "--covers") flags.covers = Number(args[++i]);
   else positional.push(args[i]);
 }
 if (positional.length < 1) {
@@ -243,6 +246,18 @@ if (csvDir) {
     const p = path.join(csvDir, `${base}.csv`);
     if (fs.existsSync(p) && ![...channelsById.values()].some((c) => c.topic === `heli/${base}`))
       fail(`${p} exists but the MCAP file has no channel heli/${base}`);
+  }
+}
+if (flags.covers !== undefined) {
+  const LOOP = ["heli/measurement", "heli/state_estimate", "heli/actuator_command", "heli/controller_status", "heli/plant_truth"];
+  for (const [id, channel] of channelsById) {
+    if (!LOOP.includes(channel.topic)) continue;
+    const ks = (decoded.get(id) ?? []).map((m) => [Number(m.value.k), m.value.stamp]).sort((a, b) => a[0] - b[0]);
+    const gaps = ks.filter(([k], i) => k !== i).length;
+    if (gaps > 0) fail(`${channel.topic}: samples are not k = 0, 1, 2, ... each once (${gaps} out of place)`);
+    const last = ks.length ? ks[ks.length - 1][1] : -1;
+    if (last < flags.covers) fail(`${channel.topic}: the last sample is stamped ${last} s, expected at least ${flags.covers} s`);
+    summary.push(`  ${channel.topic.padEnd(24)} k 0..${ks.length - 1} without a gap, up to t = ${last} s`);
   }
 }
 if (chunkCount < flags.minChunks) fail(`only ${chunkCount} chunks (expected at least ${flags.minChunks})`);

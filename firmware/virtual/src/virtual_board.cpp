@@ -195,7 +195,10 @@ fw::FirmwareConfig firmware_config(const Config& config) {
 }
 
 int run_board_sim(const Config& config, const BoardSimOptions& options) {
-  auto log = node_logger("board");
+  // A real board has no DDS; the virtual one joins the domain only for its heartbeat on
+  // heli/node_state, so `heli sim` can tell a frozen board-sim from a quiet link.
+  NodeContext node(config.domain, "board");
+  auto& log = node.log;
   fw::Firmware firmware;
   if (!firmware.configure(firmware_config(config))) {
     log->error("the firmware rejected its configuration");
@@ -220,6 +223,7 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
   double replug_at = -1, t = 0;
   proto::BoardState last_state = firmware.state();
   proto::Fault last_fault = firmware.fault();
+  node.lifecycle.set(topics::NodeStateValue::running, "UART on " + pty.path());
   for (long k = 0; !stop_requested() && (options.duration <= 0 || t <= options.duration + 1e-9); ++k, t = k * Ts) {
     if (g_unplug.exchange(false)) {
       log->warn("UART unplugged for 1 s at t = {:.2f} s", t);

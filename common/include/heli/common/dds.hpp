@@ -3,6 +3,7 @@
 // entity that could not be created.
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <functional>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
@@ -26,12 +27,29 @@ namespace heli {
 
 namespace fdds = eprosima::fastdds::dds;
 
-// Which history a reader keeps: the loop acts on the newest sample only, a recorder on all.
-enum class ReaderHistory { latest, all };
+// Which history a reader keeps: the loop acts on the newest sample only, a viewer on all that
+// arrive, a recorder on all, also those a writer wrote before it matched the recorder (a writer
+// matches a reader some time after the reader matched it: without them, a recording could miss
+// the first samples of a run).
+enum class ReaderHistory { latest, all, record };
+
+// A writer's liveliness, as a reader sees it change: alive (matched, or asserted again), lost
+// (its lease expired: the writer's owner stopped asserting it) or gone (unmatched: it was deleted
+// or its participant left).
+enum class Liveliness { alive, lost, gone };
 
 struct QosOptions {
   double deadline = 0;  // s, on loop topics; 0 = none
+  // > 0: MANUAL_BY_TOPIC liveliness with this lease (s): the writer is alive only while its
+  // owner asserts it (heli/node_state: the node's heartbeat); a reader requests it the same way.
+  double heartbeat_lease = 0;
+  bool durable = false;  // loop topics: TRANSIENT_LOCAL (set for writers and recording readers)
 };
+
+// The heartbeat of this process's node (NodeLifecycle registers its heli/node_state writer).
+// Called by every wait of a node's main thread, so a frozen or deadlocked main loop stops
+// asserting liveliness while a loop that waits does not. Cheap: asserts at most every 0.1 s.
+void beat_heartbeat();
 
 class Participant;
 
@@ -64,12 +82,17 @@ template <class T>
 class Writer {
  public:
   bool write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
-  // Blocks until every matched reader has acknowledged what was written (before a node exits).
+  // Blocks until every matched reader has acknowledged what was written (before a node exits),
+  // in slices between which the node's heartbeat goes on. True at once if no reader is matched.
   bool wait_acknowledged(double timeout_s) {
-    const auto whole = static_cast<std::int32_t>(timeout_s);
-    return writer_->wait_for_acknowledgments({whole, std::uint32_t((timeout_s - whole) * 1e9)}) ==
-           ReturnCode_t::RETCODE_OK;
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+    for (;;) {
+      if (writer_->wait_for_acknowledgments({0, 50000000}) == ReturnCode_t::RETCODE_OK) return true;
+      if (std::chrono::steady_clock::now() >= deadline) return false;
+      beat_heartbeat();
+    }
   }
+  void assert_liveliness() { writer_->assert_liveliness(); }
   int matched() const {
     fdds::PublicationMatchedStatus s;
     writer_->get_publication_matched_status(s);
@@ -104,11 +127,12 @@ class Reader {
   // a thread wake-up per hop, which is most of the latency of a lockstep chain.
   // An empty callback removes it.
   void on_data(std::function<void()> callback) {
-    reader_->set_listener(nullptr);
-    listener_.reset();
-    if (!callback) return;
-    listener_ = std::make_unique<Listener>(std::move(callback));
-    reader_->set_listener(listener_.get(), fdds::StatusMask::data_available());
+    install([&](Listener& l) { l.data = std::move(callback); });
+  }
+  // Calls `callback(writer, change)` on a DDS thread whenever a matched writer's liveliness
+  // changes.
+  void on_liveliness(std::function<void(const fdds::InstanceHandle_t&, Liveliness)> callback) {
+    install([&](Listener& l) { l.liveliness = std::move(callback); });
   }
   // Wakes `waiter` whenever data arrives.
   void notify(Waiter& waiter) {
@@ -118,10 +142,37 @@ class Reader {
  private:
   friend class Participant;
   struct Listener : fdds::DataReaderListener {
-    explicit Listener(std::function<void()> f) : callback(std::move(f)) {}
-    void on_data_available(fdds::DataReader*) override { callback(); }
-    std::function<void()> callback;
+    void on_data_available(fdds::DataReader*) override {
+      if (data) data();
+    }
+    void on_liveliness_changed(fdds::DataReader*, const fdds::LivelinessChangedStatus& s) override {
+      if (!liveliness) return;
+      const Liveliness change = s.alive_count_change > 0       ? Liveliness::alive
+                                : s.not_alive_count_change > 0 ? Liveliness::lost
+                                                               : Liveliness::gone;
+      liveliness(s.last_publication_handle, change);
+    }
+    std::function<void()> data;
+    std::function<void(const fdds::InstanceHandle_t&, Liveliness)> liveliness;
   };
+  // Replaces the listener by a copy changed by `change` (none if it has no callback left).
+  template <class Change>
+  void install(Change change) {
+    auto next = std::make_unique<Listener>();
+    if (listener_) {
+      next->data = listener_->data;
+      next->liveliness = listener_->liveliness;
+    }
+    change(*next);
+    reader_->set_listener(nullptr);
+    listener_.reset();
+    if (!next->data && !next->liveliness) return;
+    fdds::StatusMask mask = fdds::StatusMask::none();
+    if (next->data) mask << fdds::StatusMask::data_available();
+    if (next->liveliness) mask << fdds::StatusMask::liveliness_changed();
+    listener_ = std::move(next);
+    reader_->set_listener(listener_.get(), mask);
+  }
   explicit Reader(fdds::DataReader* r) : reader_(r) {}
   fdds::DataReader* reader_;
   std::unique_ptr<Listener> listener_;

@@ -18,6 +18,8 @@
 namespace heli {
 
 // SIGINT and SIGTERM set the flag that stop_requested() reads; nodes poll it between waits.
+// Polling it also beats the node's heartbeat (beat_heartbeat(), from the main thread only): every
+// node's main loop polls it, so its heartbeat stops exactly when that loop stops.
 void install_stop_handlers();
 bool stop_requested();
 
@@ -30,17 +32,26 @@ double wall_seconds();  // monotonic
 // samples (idl/heli.idl).
 std::uint32_t new_epoch();
 
+// The node's state on heli/node_state, and its heartbeat: that writer's MANUAL_BY_TOPIC
+// liveliness (topics::kHeartbeatLease), asserted by beat() from the thread that created the
+// lifecycle (the node's main thread), through stop_requested() and every wait.
 class NodeLifecycle {
  public:
   NodeLifecycle(Participant& participant, std::string node, std::shared_ptr<spdlog::logger> log);
+  ~NodeLifecycle();
+  NodeLifecycle(const NodeLifecycle&) = delete;
+  NodeLifecycle& operator=(const NodeLifecycle&) = delete;
   void set(topics::NodeStateValue state, const std::string& detail);
   topics::NodeStateValue state() const { return state_; }
+  // Asserts the heartbeat if the last assertion is kHeartbeatPeriod old.
+  void beat();
 
  private:
   std::string node_;
   std::shared_ptr<spdlog::logger> log_;
   Writer<msg::NodeState> writer_;
   topics::NodeStateValue state_ = topics::NodeStateValue::starting;
+  double last_beat_ = 0;
 };
 
 // The latest state of every other node on the domain.

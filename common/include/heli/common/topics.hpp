@@ -18,9 +18,13 @@
 // QoS, and why:
 // - Loop topics (measurement, estimate, command, status, truth): RELIABLE, because lockstep
 //   advances only on the reply and a lost sample would stall a step; on one host this costs
-//   ~40 us a hop (TOOLCHAIN.md). Writers keep the last 256 samples so a recorder that lags for a
-//   moment loses nothing; loop readers keep only the last one, since acting on an older sample
-//   than the newest is wrong in real time. VOLATILE: a late joiner must not act on old state.
+//   ~40 us a hop (TOOLCHAIN.md). Writers keep the last 8192 samples (TRANSIENT_LOCAL) and the
+//   recorder's readers (KEEP_ALL, TRANSIENT_LOCAL) hold as many, so a recorder loses nothing when
+//   it lags (a loaded machine, a lockstep run at thousands of samples/s: 8192 samples are 410 s
+//   of real time) nor when a writer matches it a moment after the run started (a writer sees a
+//   reader later than the reader sees the writer). Loop readers keep only the last sample and are
+//   VOLATILE: acting on an older sample than the newest is wrong in real time, and a late joiner
+//   must not act on old state.
 //   Deadline = the consumer's failsafe timeout (command: 200 ms at the plant; estimate and
 //   measurement: the estimate timeout), so a monitor sees the same silence the failsafe acts on;
 //   the failsafes themselves are timers in the nodes, so they also work in lockstep, where
@@ -33,7 +37,10 @@
 //   one matters, and a plant that starts later must not act on an old request (nor a sender
 //   take an old answer for its own).
 // - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
-//   its peers (and the monitor) within a second instead of never (the DDS default).
+//   its peers (and the monitor) within a second instead of never (the DDS default). The
+//   heli/node_state writer is the node's heartbeat instead: MANUAL_BY_TOPIC with a 0.5 s lease
+//   (kHeartbeatLease), asserted by the node's main loop, so `heli sim` names a frozen or
+//   deadlocked node, which AUTOMATIC liveliness (asserted by DDS's own threads) would not.
 #pragma once
 
 #include <cstdint>
@@ -92,6 +99,8 @@ void for_each_data_topic(F&& f) {
 // NodeState::state values.
 enum class NodeStateValue : std::uint8_t { starting = 0, ready = 1, running = 2, failsafe = 3, finished = 4 };
 
-constexpr int kLoopWriterDepth = 256;
+constexpr int kLoopWriterDepth = 8192;
+constexpr double kHeartbeatLease = 0.5;   // s, of heli/node_state writers
+constexpr double kHeartbeatPeriod = 0.1;  // s, between two assertions by a node's main loop
 
 }  // namespace heli::topics

@@ -17,6 +17,7 @@ struct MonitorOptions {
   std::vector<std::string> wait_for_topics;  // report ready only once these topics have a writer
                                              // (names without "heli/", e.g. "measurement")
   double startup_timeout = 30;    // s, for wait_for_writers
+  bool append = false;            // continue the CSVs of record_dir; MCAP into the first free run-N.mcap
 };
 
 int run_monitor_node(const Config& config, const MonitorOptions& options);

@@ -1,0 +1,197 @@
+// The launcher's supervision, end to end over real processes: faults injected with
+// `heli sim --fault`, frozen nodes named by their lost heartbeat, honest exit codes for failsafe
+// runs, and recordings that lose nothing beside two CPU-heavy processes.
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <optional>
+#include <set>
+
+#include "e2e_support.hpp"
+
+namespace heli {
+namespace {
+
+using test::Process;
+using test::domain_config;
+
+double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
+
+// When `text` first appears in the launcher's log (polled), or nothing after `timeout_s`.
+std::optional<double> when_logged(const Process& p, const std::string& text, double timeout_s) {
+  const double deadline = now_s() + timeout_s;
+  while (now_s() < deadline) {
+    if (p.err().find(text) != std::string::npos) return now_s();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return std::nullopt;
+}
+
+// The pid in "... (pid N)" after `text` in `log`, or -1.
+pid_t pid_after(const std::string& log, const std::string& text) {
+  const auto at = log.find(text);
+  if (at == std::string::npos) return -1;
+  const auto pid = log.find("(pid ", at);
+  return pid == std::string::npos ? -1 : std::stoi(log.substr(pid + 5));
+}
+
+// A process that only burns CPU, killed when it goes out of scope.
+class CpuHog {
+ public:
+  CpuHog() : pid_(fork()) {
+    if (pid_ == 0)
+      for (volatile unsigned long i = 0;; ++i) {
+      }
+  }
+  ~CpuHog() {
+    kill(pid_, SIGKILL);
+    waitpid(pid_, nullptr, 0);
+  }
+
+ private:
+  pid_t pid_;
+};
+
+std::string scenario_file(const std::string& dir, double duration) {
+  return test::write_file(dir + "/scenario.yaml", "duration: " + std::to_string(duration) +
+                                                      "\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 1, theta: 0.1, psi: 0.1}\n");
+}
+
+struct FrozenCase {
+  const char* node;
+  bool board;  // flown on the virtual board (gateway, board) or the Bullet plant
+  int domain, exit_code;
+};
+
+class FrozenNode : public testing::TestWithParam<FrozenCase> {};
+
+// SIGSTOP through --fault: waitpid cannot see it, the heartbeat does. The launcher names the node
+// (within 2 s of the fault, measured here, generously: the heartbeat's lease is 0.5 s), kills it
+// (a stopped process must not outlive the run) and exits with the node's code.
+TEST_P(FrozenNode, IsNamedWithin2sAndTheRunStopsWithItsCode) {
+  const FrozenCase c = GetParam();
+  const std::string dir = test::make_test_dir(std::string("frozen-") + c.node);
+  std::vector<std::string> args = {"sim", "--config", domain_config(dir, c.domain), "--scenario", scenario_file(dir, 8),
+                                   "--record", dir + "/run", "--fault", std::string(c.node) + ":stop@2"};
+  if (c.board) args.insert(args.end(), {"--rig", "virtual"});
+  else args.push_back("--realtime");
+  Process sim(args, dir, "sim");
+  const auto stopped = when_logged(sim, "--fault " + std::string(c.node) + ":stop@2 at t = ", 60);
+  ASSERT_TRUE(stopped.has_value()) << sim.err();
+  const auto named = when_logged(sim, "the " + std::string(c.node) + " (pid ", 10);
+  ASSERT_TRUE(named.has_value()) << sim.err();
+  EXPECT_LT(*named - *stopped, 2.0) << sim.err();
+  ASSERT_TRUE(sim.wait(30));
+  EXPECT_EQ(sim.exit_code(), c.exit_code) << sim.err();
+  const std::string log = sim.err();
+  EXPECT_NE(log.find("is frozen: no heartbeat"), std::string::npos) << log;
+  const pid_t frozen = pid_after(log, "stop the " + std::string(c.node));
+  ASSERT_GT(frozen, 0) << log;
+  EXPECT_NE(kill(frozen, 0), 0) << "the stopped " << c.node << " outlived the run";
+}
+
+INSTANTIATE_TEST_SUITE_P(EveryNode, FrozenNode,
+                         testing::Values(FrozenCase{"plant", false, 100, 10}, FrozenCase{"estimator", false, 101, 11},
+                                         FrozenCase{"controller", false, 102, 12}, FrozenCase{"gateway", true, 103, 10},
+                                         FrozenCase{"board", true, 104, 15}),
+                         [](const testing::TestParamInfo<FrozenCase>& info) { return std::string(info.param.node); });
+
+// A killed controller is an expected fault: the run goes on, the plant fails safe, and the run
+// exits 16 with the first failsafe sample in its summary.
+TEST(Supervision, AKilledControllerEndsTheRunWithTheFailsafeCodeAndSaysWhere) {
+  const std::string dir = test::make_test_dir("fault-kill");
+  Process sim({"sim", "--config", domain_config(dir, 105), "--scenario", scenario_file(dir, 6), "--record", dir + "/run",
+               "--fault", "controller:kill@2"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 16) << sim.err();
+  EXPECT_NE(sim.err().find("the controller is gone (killed by --fault)"), std::string::npos) << sim.err();
+  EXPECT_NE(sim.out().find("FAILSAFE: plant in failsafe from k="), std::string::npos) << sim.out();
+  EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_EQ(truth.column("failsafe").back(), 1.0);
+}
+
+// The board's failsafe (its link silent for 300 ms while the gateway is stopped, then continued)
+// counts like the plant's: exit 16, and the summary names the board and the sample.
+TEST(Supervision, ABoardFailsafeEndsTheRunWithTheFailsafeCode) {
+  const std::string dir = test::make_test_dir("fault-board");
+  Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 106), "--scenario", scenario_file(dir, 6),
+               "--record", dir + "/run", "--fault", "gateway:stop@2", "--fault", "gateway:cont@2.3"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 16) << sim.err();
+  // The board (link lost) or, first, the gateway (it disarms the board when commands stop).
+  EXPECT_NE(sim.out().find(" in failsafe from k="), std::string::npos) << sim.out();
+  EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
+}
+
+// A restart is not a failure of the node: the launcher waits for the new process's heartbeat.
+TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {
+  const std::string dir = test::make_test_dir("fault-restart");
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 107), "--scenario", scenario_file(dir, 6), "--record",
+               dir + "/run", "--fault", "controller:restart@2"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  const std::string log = sim.err();
+  EXPECT_NE(log.find("the controller restarted (pid"), std::string::npos) << log;
+  EXPECT_NE(sim.exit_code(), 12) << log;
+  EXPECT_EQ(log.find("is frozen"), std::string::npos) << log;
+  // The new controller flew: commands after the restart.
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  EXPECT_GT(commands.column("stamp").back(), 4.0);
+}
+
+TEST(Supervision, BadFaultsAreRefusedBeforeAnythingStarts) {
+  const std::string dir = test::make_test_dir("fault-bad");
+  const struct {
+    std::string fault, message;
+  } cases[] = {{"board:kill@1", "there is no board in this run"},
+               {"standby:stop@1", "there is no standby in this run"},
+               {"plant-kill", "expected NODE:ACTION@T"},
+               {"pilot:kill@1", "unknown node 'pilot'"},
+               {"plant:pause@1", "unknown action 'pause'"},
+               {"plant:kill@-1", "must be a time >= 0 s"},
+               {"plant:kill@soon", "must be a time >= 0 s"}};
+  for (const auto& c : cases) {
+    Process sim({"sim", "--config", domain_config(dir, 108), "--record", dir + "/run", "--fault", c.fault}, dir, "sim");
+    ASSERT_TRUE(sim.wait(30));
+    EXPECT_EQ(sim.exit_code(), 2) << c.fault;
+    EXPECT_NE(sim.err().find(c.message), std::string::npos) << c.fault << ": " << sim.err();
+    EXPECT_FALSE(std::filesystem::exists(dir + "/run")) << c.fault << ": a node started";
+  }
+}
+
+// One row per flown sample in every loop topic, each k once, though two CPU-heavy processes
+// compete with the loop and the recorder for the 2 cores.
+void expect_complete_recording(const std::string& run, std::size_t samples) {
+  for (const char* topic : {"measurement", "state_estimate", "actuator_command", "controller_status", "plant_truth"}) {
+    const CsvTable t = CsvTable::read(run + "/" + topic + ".csv");
+    EXPECT_EQ(t.rows(), samples) << topic;
+    const auto& k = t.column("k");
+    EXPECT_EQ(std::set<double>(k.begin(), k.end()).size(), samples) << topic << ": a k recorded twice or lost";
+  }
+}
+
+TEST(Supervision, ALockstepRecordingIsCompleteBesideTwoCpuHogs) {
+  const std::string dir = test::make_test_dir("hogs-lockstep");
+  CpuHog a, b;
+  Process sim({"sim", "--config", domain_config(dir, 109), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(180));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  expect_complete_recording(dir + "/run", 1201);  // the 60 s two-step test at 20 Hz
+}
+
+TEST(Supervision, ARealTimeRecordingIsCompleteBesideTwoCpuHogs) {
+  const std::string dir = test::make_test_dir("hogs-realtime");
+  CpuHog a, b;
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 111), "--scenario", scenario_file(dir, 20), "--record",
+               dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  expect_complete_recording(dir + "/run", 401);
+}
+
+}  // namespace
+}  // namespace heli
