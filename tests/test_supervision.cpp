@@ -142,6 +142,17 @@ TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {
   EXPECT_GT(commands.column("stamp").back(), 4.0);
 }
 
+TEST(Supervision, TheHelpListsEveryExitCode) {
+  const std::string dir = test::make_test_dir("sim-help");
+  Process help({"sim", "--help"}, dir, "help");
+  ASSERT_TRUE(help.wait(10));
+  EXPECT_EQ(help.exit_code(), 0);
+  for (const char* code : {"0 success", "2 bad input", "10 the plant or gateway", "11 the estimator", "12 the controller",
+                           "13 the set-point source", "14 the recorder", "15 the virtual board", "16 samples were flown in failsafe",
+                           "17 the recording misses", "18 the run did not end", "130 interrupted", "--fault"})
+    EXPECT_NE(help.out().find(code), std::string::npos) << code << "\n" << help.out();
+}
+
 TEST(Supervision, BadFaultsAreRefusedBeforeAnythingStarts) {
   const std::string dir = test::make_test_dir("fault-bad");
   const struct {

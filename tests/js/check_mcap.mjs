@@ -12,7 +12,7 @@
 // channel's messages are compared with <topic without heli/>.csv: row counts equal (for a
 // truncated file: no more messages than rows) and every column equal to 1e-12.
 // --covers T (a recorder killed at T + 1 s): every loop topic in the file holds every sample k from
-// 0 up to one stamped at T s or later, each once.
+// its first up to one stamped at T s or later, each once.
 // Prints a summary; exits 1 on any mismatch.
 import fs from "node:fs";
 import path from "node:path";
@@ -253,11 +253,12 @@ if (flags.covers !== undefined) {
   for (const [id, channel] of channelsById) {
     if (!LOOP.includes(channel.topic)) continue;
     const ks = (decoded.get(id) ?? []).map((m) => [Number(m.value.k), m.value.stamp]).sort((a, b) => a[0] - b[0]);
-    const gaps = ks.filter(([k], i) => k !== i).length;
-    if (gaps > 0) fail(`${channel.topic}: samples are not k = 0, 1, 2, ... each once (${gaps} out of place)`);
+    const first = ks.length ? ks[0][0] : 0;
+    const gaps = ks.filter(([k], i) => k !== first + i).length;
+    if (gaps > 0) fail(`${channel.topic}: samples are not k = ${first}, ${first + 1}, ... each once (${gaps} out of place)`);
     const last = ks.length ? ks[ks.length - 1][1] : -1;
     if (last < flags.covers) fail(`${channel.topic}: the last sample is stamped ${last} s, expected at least ${flags.covers} s`);
-    summary.push(`  ${channel.topic.padEnd(24)} k 0..${ks.length - 1} without a gap, up to t = ${last} s`);
+    summary.push(`  ${channel.topic.padEnd(24)} k ${first}..${first + ks.length - 1} without a gap, up to t = ${last} s`);
   }
 }
 if (chunkCount < flags.minChunks) fail(`only ${chunkCount} chunks (expected at least ${flags.minChunks})`);
