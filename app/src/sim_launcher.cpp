@@ -52,6 +52,21 @@ struct Child {
 
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
 
+// In a new child, before exec: above ordinary work where allowed (root or CAP_SYS_NICE), so other
+// processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. With
+// autogroup scheduling (Linux's default), nice acts only inside a session: the node gets a session
+// (autogroup) of its own at kNodeNice. Without the right, it stays at 0. The launcher stops its
+// children itself, so they need not share its terminal's signals.
+void raise_priority() {
+  setsid();
+  std::FILE* group = std::fopen("/proc/self/autogroup", "w");
+  if (group != nullptr) {
+    std::fprintf(group, "%d", kNodeNice);
+    std::fclose(group);
+  }
+  setpriority(PRIO_PROCESS, 0, kNodeNice);
+}
+
 pid_t spawn(const std::string& exe, const std::vector<std::string>& args) {
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(exe.c_str()));
@@ -59,9 +74,7 @@ pid_t spawn(const std::string& exe, const std::vector<std::string>& args) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
-    // Above ordinary work where allowed (root or CAP_SYS_NICE): other processes on a busy machine
-    // must not starve a real-time loop past its 200 ms timeouts. Without the right, it stays 0.
-    setpriority(PRIO_PROCESS, 0, kNodeNice);
+    raise_priority();
     execv(exe.c_str(), argv.data());
     _exit(127);
   }
