@@ -272,12 +272,6 @@ int main(int argc, char** argv) {
                                                                           : "no such device";
         if (!why.empty()) return refuse("--port " + sim_options.port, why);
       }
-      if (const std::string why = heli::record_folder_problem(sim_options.record_dir); !why.empty())
-        return refuse("--record " + sim_options.record_dir, why);
-      if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
-        std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
-        return 2;
-      }
       for (const std::string& text : fault_texts) {
         heli::Fault fault;
         std::string why;
@@ -286,6 +280,16 @@ int main(int argc, char** argv) {
           return 2;
         }
         sim_options.faults.push_back(fault);
+      }
+      if (const std::string why = heli::fault_problem(sim_options); !why.empty()) {
+        std::cerr << "heli: " << why << "\n";
+        return 2;
+      }
+      if (const std::string why = heli::record_folder_problem(sim_options.record_dir); !why.empty())
+        return refuse("--record " + sim_options.record_dir, why);
+      if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
+        std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
+        return 2;
       }
       return heli::run_sim(sim_options, c, scenario);
     }

@@ -4,6 +4,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <csignal>
@@ -357,6 +358,28 @@ std::vector<std::string> loop_topics(bool on_board, bool host_loop) {
 
 }  // namespace
 
+// The nodes run_sim starts for `options`, by their names on heli/node_state.
+std::vector<std::string> sim_nodes(const SimOptions& options) {
+  const bool on_board = options.rig != Rig::sim;
+  std::vector<std::string> nodes;
+  if (options.rig == Rig::virtual_board) nodes.push_back("board");
+  nodes.push_back(on_board ? "gateway" : "plant");
+  if (!on_board || !options.onboard_mpc) nodes.insert(nodes.end(), {"estimator", "controller"});
+  nodes.insert(nodes.end(), {"setpoints", "recorder"});
+  return nodes;
+}
+
+std::string fault_problem(const SimOptions& options) {
+  const std::vector<std::string> nodes = sim_nodes(options);
+  for (const Fault& f : options.faults) {
+    if (std::find(nodes.begin(), nodes.end(), f.node) != nodes.end()) continue;
+    std::string names;
+    for (const std::string& n : nodes) names += (names.empty() ? "" : ", ") + n;
+    return "--fault " + f.text + ": there is no " + f.node + " in this run (its nodes: " + names + ")";
+  }
+  return "";
+}
+
 bool parse_fault(const std::string& text, Fault& fault, std::string& why) {
   const auto colon = text.find(':'), at = text.find('@');
   const std::string nodes = "plant, estimator, controller, standby, setpoints, recorder, gateway, board";
@@ -426,13 +449,10 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
   children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});
-  for (const Fault& f : options.faults)
-    if (find(children, f.node) == nullptr) {
-      std::string names;
-      for (const Child& c : children) names += (names.empty() ? "" : ", ") + c.name;
-      log->error("--fault {}: there is no {} in this run (its nodes: {})", f.text, f.node, names);
-      return sim_exit::bad_input;
-    }
+  if (const std::string why = fault_problem(options); !why.empty()) {
+    log->error("{}", why);
+    return sim_exit::bad_input;
+  }
 
   std::filesystem::create_directories(dir);
   std::ofstream(config_file) << describe_config(config);

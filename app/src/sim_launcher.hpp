@@ -49,6 +49,10 @@ constexpr int interrupted = 130;
 }  // namespace sim_exit
 extern const char* const kSimExitCodes;  // the list above, for --help
 
+// Why options.faults cannot be injected into the run of `options` (a node it does not start), or
+// "" if they can. run_sim checks it too, before anything starts.
+std::string fault_problem(const SimOptions& options);
+
 int run_sim(const SimOptions& options, const Config& config, const Scenario& scenario);
 
 }  // namespace heli
