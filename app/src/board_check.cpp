@@ -197,7 +197,7 @@ class BoardCheck {
   enum class Flow { go_on, aborted, interrupted };
 
   int steps() {
-    if (!check_link()) return 1;
+    if (!check_link()) return stop_requested() ? exit_code(Flow::interrupted) : 1;
     check_fault_record();
     for (const Axis& axis : axes_) {
       const Flow f = check_encoder(axis, axis_step(axis));
