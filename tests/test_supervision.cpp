@@ -126,15 +126,19 @@ TEST(Supervision, ABoardFailsafeEndsTheRunWithTheFailsafeCode) {
   EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
 }
 
-// A restart is not a failure of the node: the launcher waits for the new process's heartbeat.
+// A restart is not a failure of the node: the launcher waits for the new process's heartbeat. A
+// node killed by an earlier fault is started again too.
 TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {
   const std::string dir = test::make_test_dir("fault-restart");
   Process sim({"sim", "--realtime", "--config", domain_config(dir, 107), "--scenario", scenario_file(dir, 6), "--record",
-               dir + "/run", "--fault", "controller:restart@2"},
+               dir + "/run", "--fault", "controller:restart@2", "--fault", "estimator:kill@2.5", "--fault",
+               "estimator:restart@3"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(60));
   const std::string log = sim.err();
   EXPECT_NE(log.find("the controller restarted (pid"), std::string::npos) << log;
+  EXPECT_NE(log.find("the estimator restarted (pid"), std::string::npos) << "a killed node restarts too\n" << log;
+  EXPECT_NE(sim.exit_code(), 11) << log;
   EXPECT_NE(sim.exit_code(), 12) << log;
   EXPECT_EQ(log.find("is frozen"), std::string::npos) << log;
   // The new controller flew: commands after the restart.
@@ -173,14 +177,27 @@ TEST(Supervision, BadFaultsAreRefusedBeforeAnythingStarts) {
   }
 }
 
-// One row per flown sample in every loop topic, each k once, though two CPU-heavy processes
-// compete with the loop and the recorder for the 2 cores.
-void expect_complete_recording(const std::string& run, std::size_t samples) {
+// Nothing the loop published is missing from the recording, though two CPU-heavy processes compete
+// with the loop and the recorder for the 2 cores: one row per flown sample of the plant's topics,
+// each k once, and every command that reached the plant with its estimate and status. In lockstep
+// that is every topic's every sample; in real time a loop node that falls behind answers only the
+// newest sample (by design), so the controller's topics may skip one that the plant never got.
+void expect_complete_recording(const std::string& run, std::size_t samples, bool lockstep) {
+  const CsvTable truth = CsvTable::read(run + "/plant_truth.csv");
+  std::set<double> commanded;
+  for (std::size_t i = 0; i < truth.rows(); ++i)
+    if (truth.column("command_latency")[i] >= 0) commanded.insert(truth.column("k")[i]);
   for (const char* topic : {"measurement", "state_estimate", "actuator_command", "controller_status", "plant_truth"}) {
     const CsvTable t = CsvTable::read(run + "/" + topic + ".csv");
-    EXPECT_EQ(t.rows(), samples) << topic;
     const auto& k = t.column("k");
-    EXPECT_EQ(std::set<double>(k.begin(), k.end()).size(), samples) << topic << ": a k recorded twice or lost";
+    const std::set<double> recorded(k.begin(), k.end());
+    EXPECT_EQ(recorded.size(), t.rows()) << topic << ": a k recorded twice";
+    const bool plants = std::string(topic) == "measurement" || std::string(topic) == "plant_truth";
+    if (plants || lockstep) {
+      EXPECT_EQ(t.rows(), samples) << topic;
+      continue;
+    }
+    for (double c : commanded) EXPECT_EQ(recorded.count(c), 1u) << topic << ": k " << c << " reached the plant, not the recording";
   }
 }
 
@@ -190,7 +207,7 @@ TEST(Supervision, ALockstepRecordingIsCompleteBesideTwoCpuHogs) {
   Process sim({"sim", "--config", domain_config(dir, 109), "--record", dir + "/run"}, dir, "sim");
   ASSERT_TRUE(sim.wait(180));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
-  expect_complete_recording(dir + "/run", 1201);  // the 60 s two-step test at 20 Hz
+  expect_complete_recording(dir + "/run", 1201, true);  // the 60 s two-step test at 20 Hz
 }
 
 TEST(Supervision, ARealTimeRecordingIsCompleteBesideTwoCpuHogs) {
@@ -201,7 +218,7 @@ TEST(Supervision, ARealTimeRecordingIsCompleteBesideTwoCpuHogs) {
               dir, "sim");
   ASSERT_TRUE(sim.wait(120));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
-  expect_complete_recording(dir + "/run", 401);
+  expect_complete_recording(dir + "/run", 401, false);
 }
 
 }  // namespace

@@ -317,7 +317,7 @@ const char* action_name(FaultAction a) { return kFaultActions[int(a)]; }
 void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe, double run_time,
             spdlog::logger& log) {
   log.warn("--fault {} at t = {:.2f} s: {} the {} (pid {})", f.text, run_time, action_name(f.action), c.name, c.pid);
-  if (c.exited) return;
+  if (c.exited && f.action != FaultAction::restart) return;  // nothing left to signal
   switch (f.action) {
     case FaultAction::kill:
       c.killed_by_fault = true;
@@ -331,10 +331,13 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
       c.stopped_by.clear();
       kill(c.pid, SIGCONT);
       return;
-    case FaultAction::restart:
-      kill(c.pid, SIGKILL);
-      waitpid(c.pid, &c.status, 0);
+    case FaultAction::restart:  // also a node that an earlier fault killed
+      if (!c.exited) {
+        kill(c.pid, SIGKILL);
+        waitpid(c.pid, &c.status, 0);
+      }
       watch.forget(c.name);
+      c.exited = c.killed_by_fault = false;
       c.stopped_by.clear();
       if (c.name == "recorder" && c.args.back() != "--append") c.args.push_back("--append");  // keep what it wrote
       c.pid = spawn(exe, c.args);
