@@ -74,6 +74,7 @@ void fly_constrained_on_the_board(const std::string& mode, int domain) {
   const std::string commands = mode == "host" ? "actuator_command" : "board_telemetry";
   test::expect_constrained_run(CsvTable::read(dir + "/run/" + commands + ".csv"), measured, mode == "host" ? 0.02 : 0.01);
   for (double state : CsvTable::read(dir + "/run/link_status.csv").column("board_state")) EXPECT_NE(state, 3.0);
+  if (mode == "host") expect_decisions_certified(dir + "/run");  // on board, the MPC's decisions are not recorded
 }
 
 TEST(BoardEndToEnd, ConstrainedScenarioInHostControlMode) { fly_constrained_on_the_board("host", 55); }

@@ -60,6 +60,7 @@ TEST(EndToEnd, ConstrainedScenarioBindsEveryBoundWithNoFailsafeAndReachesEverySe
   // The plant, which saturates and slews like the real motors, had nothing to clip or refuse.
   EXPECT_EQ(truth.column("commands_clipped").back(), 0.0);
   EXPECT_EQ(truth.column("commands_rejected").back(), 0.0);
+  expect_decisions_certified(dir + "/run");  // every decision at its constraints, too
 }
 
 TEST(EndToEnd, TheReportRejectsAFolderThatIsNotARun) {
