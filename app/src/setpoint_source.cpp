@@ -46,26 +46,25 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
     return 2;
   }
   Participant dds(config.domain, "setpoint");
-  // Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them.
-  // The answer is volatile, so its reader must be matched before the set-point is written; the
-  // set-point is durable, so it reaches the taker's reader even if that matches later, while
-  // this writer lives, and it lives until the answer.
+  // Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them,
+  // naming this set-point's DDS identity. Both topics are durable: the set-point reaches a taker
+  // whose reader matches late, and the answer a reader of ours that its writer matched late.
   Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
   if (!wait_until([&] { return answers.matched() > 0; }, 5.0)) {
     log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
     return 1;
   }
-  const msg::SetPoint sent = make_setpoint(at, theta, psi, 0, 1);
   const int controllers = answers.matched();  // a hot standby answers too: every one must accept
-  writer.write(sent);
+  SampleIdentity sent;
+  writer.write(make_setpoint(at, theta, psi, 0, 1), sent);
   int accepted = 0, refused = 0;
   msg::SetpointAck a;
+  fdds::SampleInfo info;
   wait_until(
       [&] {
-        while (answers.take(a)) {
-          if (a.stamp() != sent.stamp() || a.theta() != sent.theta() || a.psi() != sent.psi() || a.count() != 1)
-            continue;  // another sender's set-point
+        while (answers.take(a, info)) {
+          if (info.related_sample_identity != sent) continue;  // the answer to another set-point
           if (a.accepted()) {
             ++accepted;
             continue;

@@ -39,6 +39,12 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options)
     qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;
     return;
   }
+  if (qos_class == topics::QosClass::reply) {
+    qos.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
+    qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
+    qos.history().depth = topics::kLoopWriterDepth;
+    return;
+  }
   qos.durability().kind = fdds::TRANSIENT_LOCAL_DURABILITY_QOS;
   if (qos_class == topics::QosClass::schedule) {
     qos.history().kind = fdds::KEEP_ALL_HISTORY_QOS;

@@ -70,11 +70,12 @@ class ControllerNode {
   // Every set-point is answered on heli/setpoint_ack, so a refusal reaches its sender.
   void take_setpoints() {
     msg::SetPoint s;
-    while (setpoint_reader_.take(s)) {
+    fdds::SampleInfo info;
+    while (setpoint_reader_.take(s, info)) {
       const std::string why = take_setpoint(s, config_.setpoints, schedule_);
       if (!why.empty())
         node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
-      ack_writer_.write(setpoint_ack(s, why));
+      ack_writer_.reply(setpoint_ack(s, why), info.sample_identity);
     }
   }
 

@@ -273,11 +273,12 @@ class Gateway {
   // keeps the board's link alive, at the board's own rate whatever the wall clock does.
   void forward_setpoints() {
     msg::SetPoint s;
-    while (setpoint_reader_.take(s)) {
+    fdds::SampleInfo info;
+    while (setpoint_reader_.take(s, info)) {
       const std::string why = take_setpoint(s, config_.setpoints, schedule_);
       if (!why.empty())
         node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
-      ack_writer_->write(setpoint_ack(s, why));
+      ack_writer_->reply(setpoint_ack(s, why), info.sample_identity);
     }
     if (last_k_ == setpoint_sent_for_k_) return;
     setpoint_sent_for_k_ = last_k_;

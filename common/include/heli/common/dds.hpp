@@ -78,10 +78,27 @@ class Waiter {
   bool pending_ = false;
 };
 
+// The DDS identity of a written sample (writer GUID, sequence number): a reply names its request
+// by it (related sample identity).
+using SampleIdentity = eprosima::fastrtps::rtps::SampleIdentity;
+
 template <class T>
 class Writer {
  public:
   bool write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
+  // Writes a request; `identity` is what its replies will name.
+  bool write(const T& sample, SampleIdentity& identity) {
+    eprosima::fastrtps::rtps::WriteParams params;
+    const bool ok = writer_->write(const_cast<T*>(&sample), params);
+    identity = params.sample_identity();
+    return ok;
+  }
+  // Writes the reply to the request `request` (the request's SampleInfo::sample_identity).
+  bool reply(const T& sample, const SampleIdentity& request) {
+    eprosima::fastrtps::rtps::WriteParams params;
+    params.related_sample_identity(request);
+    return writer_->write(const_cast<T*>(&sample), params);
+  }
   // Blocks until every matched reader has acknowledged what was written (before a node exits),
   // in slices between which the node's heartbeat goes on. True at once if no reader is matched.
   bool wait_acknowledged(double timeout_s) {
