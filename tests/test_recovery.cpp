@@ -195,5 +195,80 @@ TEST(Recovery, ARestartedControllerArmAfterTheFailsafeAndARestartedPlantResumeWi
   test::expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
 }
 
+// The rig time from the last sample commanded by `from` to the first commanded by `to`
+// (truth's `controller` column), for every such takeover.
+std::vector<double> takeovers(const CsvTable& truth, double from, double to) {
+  std::vector<double> times;
+  const auto& by = truth.column("controller");
+  double last_from = NAN;
+  for (std::size_t i = 20; i < truth.rows(); ++i) {  // after the start, where the first command wins
+    if (by[i] == from) last_from = truth.column("stamp")[i];
+    if (by[i] == to && !std::isnan(last_from)) {
+      times.push_back(truth.column("stamp")[i] - last_from);
+      last_from = NAN;
+    }
+  }
+  return times;
+}
+
+TEST(Recovery, AHotStandbyTakesOverFromAKilledAndFromAFrozenPrimaryWithoutFailsafeOrBump) {
+  const std::string dir = test::make_test_dir("standby");
+  const std::string config = domain_config(dir, 83);
+  const std::string scenario = test::write_file(dir + "/scenario.yaml", kSetpoints);
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process setpoints({"scenario", "--config", config, "--scenario", scenario}, dir, "setpoints");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process standby({"controller", "--config", config, "--standby"}, dir, "standby");
+  const std::vector<std::string> primary_args = {"controller", "--config", config};
+  auto primary = std::make_unique<Process>(primary_args, dir, "primary");
+  Process plant({"plant", "--config", config, "--realtime", "--duration", "11", "--wait-for",
+                 "estimator,controller,standby,recorder,setpoints"},
+                dir, "plant");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3000));
+  primary.reset();  // SIGKILL: the standby takes over
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  // A new primary takes the output back, then freezes: the standby takes over again.
+  primary = std::make_unique<Process>(primary_args, dir, "primary2");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3000));
+  primary->signal(SIGSTOP);
+  ASSERT_TRUE(plant.wait(30));
+  EXPECT_EQ(plant.exit_code(), 0) << plant.err();
+  primary->signal(SIGCONT);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  for (Process* p : {&recorder, &estimator, &setpoints, &standby, primary.get()}) p->signal(SIGTERM);
+  ASSERT_TRUE(recorder.wait(10));
+
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_EQ(first_failsafe(truth), -1L) << "a failsafe sample at a takeover";
+  expect_no_bump(truth);
+  const std::vector<double> to_standby = takeovers(truth, 1, 2), back = takeovers(truth, 2, 1);
+  // At least the two forced takeovers (a primary command late by two samples under load hands
+  // the output to the standby for a sample too, as it should).
+  ASSERT_GE(to_standby.size(), 2u) << "the standby did not take over twice";
+  ASSERT_GE(back.size(), 1u) << "the new primary did not take the output back";
+  for (double t : to_standby) {
+    EXPECT_LT(t, 0.2) << "takeover slower than the failsafe window";
+    std::printf("takeover by the standby after %.0f ms of rig time\n", t * 1e3);
+  }
+  EXPECT_EQ(truth.column("commands_rejected").back(), 0.0);
+  EXPECT_LT(std::abs(at(truth, "theta", 11.0) - 0.2), 0.01);
+}
+
+TEST(Recovery, TwoPrimaryControllersAreReported) {
+  const std::string dir = test::make_test_dir("rival");
+  const std::string config = domain_config(dir, 84);
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process first({"controller", "--config", config}, dir, "first");
+  Process second({"controller", "--config", config}, dir, "second");
+  Process plant({"plant", "--config", config, "--lockstep", "--duration", "3", "--wait-for", "estimator,controller"}, dir,
+                "plant");
+  ASSERT_TRUE(plant.wait(30));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  for (Process* p : {&estimator, &first, &second}) p->signal(SIGTERM);
+  ASSERT_TRUE(first.wait(10) && second.wait(10));
+  const std::string logs = first.err() + second.err();
+  EXPECT_NE(logs.find("another primary controller commands on domain"), std::string::npos) << logs;
+}
+
 }  // namespace
 }  // namespace heli

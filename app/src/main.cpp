@@ -103,6 +103,7 @@ int main(int argc, char** argv) {
                   "NODE:ACTION@T (repeatable): at T s of the flight, kill (SIGKILL), stop (SIGSTOP), cont (SIGCONT) or "
                   "restart NODE (plant, estimator, controller, standby, setpoints, recorder, gateway, board)");
   sim->footer(heli::kSimExitCodes);
+  sim->add_flag("--standby", sim_options.standby, "start a hot-standby controller beside the primary (it takes over when the primary dies or freezes)");
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
@@ -122,6 +123,8 @@ int main(int argc, char** argv) {
   add_common(controller, common);
   controller->add_flag("--wait-setpoints", controller_options.wait_for_setpoints,
                        "be ready only once a complete set-point schedule has arrived");
+  controller->add_flag("--standby", controller_options.standby,
+                       "a hot standby: the plant takes its commands only once the primary has been silent for 100 ms");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);
@@ -289,6 +292,10 @@ int main(int argc, char** argv) {
         return refuse("--record " + sim_options.record_dir, why);
       if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
         std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
+        return 2;
+      }
+      if (sim_options.standby && sim_mode == "onboard") {
+        std::cerr << "heli: --standby needs the MPC on the host (--mode host): the board runs the MPC itself\n";
         return 2;
       }
       return heli::run_sim(sim_options, c, scenario);

@@ -29,7 +29,7 @@ const char* const kSimExitCodes =
     "Exit codes: 0 success; 2 bad input (nothing started); 10 the plant or gateway, 11 the estimator, 12 the "
     "controller, 13 the set-point source, 14 the recorder, 15 the virtual board died or froze (no heartbeat); 16 "
     "samples were flown in failsafe (plant or board); 17 the recording misses samples of the flight; 18 the run did "
-    "not end within its time limit; 130 interrupted.";
+    "not end within its time limit; 19 the hot-standby controller died or froze; 130 interrupted.";
 
 namespace {
 
@@ -431,6 +431,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const bool host_loop = !on_board || !options.onboard_mpc;  // estimator and controller on the host
   const std::string duration = std::to_string(scenario.duration);
   std::string peers = host_loop ? "estimator,controller,setpoints,recorder" : "setpoints,recorder";
+  if (host_loop && options.standby) peers += ",standby";
   std::string topics = on_board ? (host_loop ? "measurement,state_estimate,actuator_command,controller_status,link_status"
                                              : "measurement,board_telemetry,link_status")
                                 : "measurement,state_estimate,actuator_command,controller_status,plant_truth";
@@ -449,6 +450,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   if (host_loop) {
     children.push_back({"estimator", with({"estimator"}, {}), 11});
     children.push_back({"controller", with({"controller"}, {"--wait-setpoints"}), 12});
+    if (options.standby) children.push_back({"standby", with({"controller"}, {"--wait-setpoints", "--standby"}), sim_exit::standby_failed});
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
   children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});

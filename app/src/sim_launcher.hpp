@@ -34,6 +34,7 @@ struct SimOptions {
   bool onboard_mpc = false;  // board rigs: the board runs estimator and MPC (the paper's mode)
   double speed = 1.0;        // virtual board: board time per wall time
   std::vector<Fault> faults;
+  bool standby = false;      // a hot-standby controller beside the primary (MPC on the host)
 };
 
 // The exit codes of `heli sim` (README and `heli sim --help` list the same).
@@ -45,6 +46,7 @@ constexpr int node_failed = 10;  // + i: plant or gateway 10, estimator 11, cont
 constexpr int failsafe = 16;     // some sample was flown in failsafe (plant or board)
 constexpr int incomplete_recording = 17;  // a loop topic misses samples of the flight
 constexpr int timed_out = 18;    // the run did not end within its time limit
+constexpr int standby_failed = 19;  // the hot-standby controller died or froze
 constexpr int interrupted = 130;
 }  // namespace sim_exit
 extern const char* const kSimExitCodes;  // the list above, for --help

@@ -21,10 +21,12 @@ class ControllerNode {
       : config_(config),
         options_(options),
         estimates_(std::uint32_t(std::ceil(config.estimate_timeout / config.mpc.Ts)) + 1, config.estimate_timeout),
-        node_(config.domain, "controller"),
+        role_(options.standby ? Role::standby : Role::primary),
+        node_(config.domain, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
         command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
+        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
         status_writer_(node_.dds.writer<msg::ControllerStatus>()),
         ack_writer_(node_.dds.writer<msg::SetpointAck>()) {
     if (!mpc_.configure(controller_model(config), config.mpc))
@@ -52,6 +54,7 @@ class ControllerNode {
     estimate_reader_.on_data([this] {
       std::lock_guard<std::mutex> lock(mutex_);
       take_setpoints();
+      watch_owner();
       msg::StateEstimate e;
       while (estimate_reader_.take(e)) handle(e);
     });
@@ -94,6 +97,7 @@ class ControllerNode {
     const Eigen::Matrix<double, kStates, 1> state(x[0], x[1], x[2], x[3]);
     if (!admit(e, state)) return;
     last_estimate_wall_ = wall_seconds();
+    follow_owner(e);
     follow_applied(applied, e.k());
 
     const auto started = std::chrono::steady_clock::now();
@@ -130,6 +134,35 @@ class ControllerNode {
     return false;
   }
 
+  // The primary's commands: a standby remembers the latest, to continue from it; a primary
+  // that sees another primary's says so, since the plant would take both.
+  void watch_owner() {
+    msg::ActuatorCommand c;
+    fdds::SampleInfo info;
+    while (command_reader_.take(c, info)) {
+      if (c.controller() == std::uint8_t(Role::standby) || info.publication_handle == command_writer_.handle()) continue;
+      if (role_ == Role::standby) {
+        owner_command_ = c;
+        has_owner_command_ = true;
+        continue;
+      }
+      if (rival_reported_) continue;
+      rival_reported_ = true;
+      node_.log->error("another primary controller commands on domain {}: the plant would take the commands of both; "
+                       "start the second one with --standby",
+                       config_.domain);
+      node_.lifecycle.set(NodeStateValue::running, "another primary controller on the domain");
+    }
+  }
+
+  // A standby continues from the primary's command for the previous sample, so its own
+  // commands, which the plant leaves while the primary lives, match the primary's, and the first
+  // one taken after a takeover is within the rate limit of the last one the plant had.
+  void follow_owner(const msg::StateEstimate& e) {
+    if (!has_owner_command_ || owner_command_.epoch() != e.epoch() || owner_command_.k() + 1 != e.k()) return;
+    u_prev_ << owner_command_.vm_pitch(), owner_command_.vm_yaw();
+  }
+
   // u(k-1) is this controller's last command while the plant follows it. When the plant applied
   // something else, further than one rate limit away (re-armed from 0 after a failsafe, or
   // commanded by another controller), the controller continues from what was applied: its
@@ -161,6 +194,7 @@ class ControllerNode {
     c.setpoint()[1] = ysp(1);
     c.qp_status(static_cast<std::uint8_t>(step.status));
     c.held(held);
+    c.controller(std::uint8_t(role_));
     command_writer_.write(c);
 
     msg::ControllerStatus s;
@@ -190,10 +224,15 @@ class ControllerNode {
   Eigen::Matrix<double, kStates, 1> x_prev_ = Eigen::Matrix<double, kStates, 1>::Zero();
   SampleStream estimates_;
   double last_estimate_wall_ = 0;
+  enum class Role : std::uint8_t { primary = 1, standby = 2 };  // as ActuatorCommand::controller
+  const Role role_;
+  msg::ActuatorCommand owner_command_;
+  bool has_owner_command_ = false, rival_reported_ = false;
   NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;
   Reader<msg::SetPoint> setpoint_reader_;
   Writer<msg::ActuatorCommand> command_writer_;
+  Reader<msg::ActuatorCommand> command_reader_;
   Writer<msg::ControllerStatus> status_writer_;
   Writer<msg::SetpointAck> ack_writer_;
   std::mutex mutex_;  // the receive thread answers estimates, the main thread watches for silence

@@ -14,6 +14,7 @@
 #include <fstream>
 #include <optional>
 
+#include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/controller/setpoint_intake.hpp"
 #include "heli/protocol/link_rate.hpp"
@@ -260,6 +261,7 @@ class Gateway {
           node_.log->error("ignored command k={} of epoch {}: the board's epoch is {}", c.k(), c.epoch(), epoch_);
         continue;
       }
+      if (!arbiter_.takes(c.controller(), std::uint32_t(std::max(0L, last_k_ - armed_at_k_)))) continue;
       last_command_wall_ = wall_seconds();
       if (!armed_) continue;
       proto::Message m;
@@ -336,6 +338,7 @@ class Gateway {
   bool armed_ = false;
   std::uint32_t epoch_ = 0;
   std::uint32_t foreign_commands_ = 0;
+  CommandArbiter arbiter_{2};  // a hot standby's commands go to the board after 2 board samples without the primary's
   long armed_at_k_ = -1, last_k_ = 0;
   double last_command_wall_ = 0;
   SetpointSchedule schedule_;

@@ -45,11 +45,11 @@ void write_csv_row(std::ostream& o, const msg::StateEstimate& m) {
 
 void write_csv_header(std::ostream& o, const msg::ActuatorCommand&) {
   o << "k,epoch,stamp,vm_pitch,vm_yaw,du_pitch,du_yaw,xi_0,xi_1,xi_2,xi_3,xi_4,xi_5,u_prev_0,u_prev_1,"
-       "setpoint_0,setpoint_1,qp_status,held\n";
+       "setpoint_0,setpoint_1,qp_status,held,controller\n";
 }
 void write_csv_row(std::ostream& o, const msg::ActuatorCommand& m) {
   Row(o) << m.k() << m.epoch() << m.stamp() << m.vm_pitch() << m.vm_yaw() << m.du_pitch() << m.du_yaw() << m.xi() << m.u_prev()
-         << m.setpoint() << m.qp_status() << m.held();
+         << m.setpoint() << m.qp_status() << m.held() << m.controller();
 }
 
 void write_csv_header(std::ostream& o, const msg::ControllerStatus&) {
@@ -62,11 +62,11 @@ void write_csv_row(std::ostream& o, const msg::ControllerStatus& m) {
 
 void write_csv_header(std::ostream& o, const msg::PlantTruth&) {
   o << "k,stamp,theta,psi,theta_dot,psi_dot,vm_pitch,vm_yaw,failsafe,command_latency,epoch,commands_clipped,"
-       "commands_rejected\n";
+       "commands_rejected,controller\n";
 }
 void write_csv_row(std::ostream& o, const msg::PlantTruth& m) {
   Row(o) << m.k() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot() << m.vm_pitch() << m.vm_yaw()
-         << m.failsafe() << m.command_latency() << m.epoch() << m.commands_clipped() << m.commands_rejected();
+         << m.failsafe() << m.command_latency() << m.epoch() << m.commands_clipped() << m.commands_rejected() << m.controller();
 }
 
 void write_csv_header(std::ostream& o, const msg::BoardTelemetry&) {

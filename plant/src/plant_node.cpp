@@ -19,6 +19,9 @@ std::string join(const std::vector<std::string>& names) {
   return s;
 }
 
+// Samples without a primary command after which a hot standby's commands are taken (100 ms:
+// a takeover then fits in the 200 ms failsafe window).
+constexpr std::uint32_t kStandbyHandover = 2;
 // A command this far outside [u_min, u_max] (%) is a fault, not rounding: refused, not saturated.
 constexpr double kBoundTolerance = 1e-6;
 // Clipping by less than this (%) is rounding, not worth counting.
@@ -133,10 +136,14 @@ class PlantNode {
 
   // A command is acceptable if it answers one of this plant's measurements younger than the
   // command timeout (a real-time command may come a sample late), newer than
-  // the command in force, and is finite and within the bounds (to rounding). It is then
-  // saturated and rate-limited against the signal in force when the sample began, as the
-  // motors would, and what was clipped is counted.
+  // the command in force, and is finite and within the bounds (to rounding). A hot standby's
+  // is taken only while the primary is silent. It is then saturated and rate-limited against
+  // the signal in force when the sample began, as the motors would, and what was clipped is
+  // counted.
   bool accept(const msg::ActuatorCommand& c) {
+    // The same sample answered twice (a hot standby whose command came before the primary
+    // owned the output) is a duplicate, neither news nor a fault.
+    if (last_command_k_ >= 0 && c.k() == std::uint32_t(last_command_k_) && c.epoch() == epoch_) return false;
     const char* why = refusal(c);
     if (why != nullptr) {
       ++rejected_;
@@ -145,22 +152,24 @@ class PlantNode {
                          c.k(), c.epoch(), c.vm_pitch(), c.vm_yaw(), k_, why, rejected_);
       return false;
     }
+    if (!arbiter_.takes(c.controller(), k_)) return false;  // a standby while the primary lives
+    last_command_k_ = c.k();
+    last_acceptable_at_ = k_;
+    if (!armed_) return true;  // fresh, but the motors stay off until re-armed
     const ActuatorLimits<double>::Input wanted(c.vm_pitch(), c.vm_yaw()),
         before(in_force_at_start_.pitch, in_force_at_start_.yaw);
     const ActuatorLimits<double>::Input u = limits_.rate_limit(wanted, before);
     if ((u - wanted).cwiseAbs().maxCoeff() > kClipTolerance && ++clipped_ <= 10)
       node_.log->warn("command k={} clipped to the limits: ({}, {}) -> ({}, {}) %", c.k(), wanted(0), wanted(1), u(0), u(1));
-    last_command_k_ = c.k();
-    last_acceptable_at_ = k_;
-    if (!armed_) return true;  // fresh, but the motors stay off until re-armed
     command_ = {u(0), u(1)};
+    commanded_by_ = c.controller();
     return true;
   }
 
   const char* refusal(const msg::ActuatorCommand& c) const {
     if (!answers_recent(epoch_, k_, c.epoch(), c.k(), command_window_))
       return c.epoch() != epoch_ ? "another epoch" : c.k() > k_ ? "k in the future" : "stale k";
-    if (last_command_k_ >= 0 && c.k() <= std::uint32_t(last_command_k_)) return "not newer than the command in force";
+    if (last_command_k_ >= 0 && c.k() < std::uint32_t(last_command_k_)) return "older than the command in force";
     const double u[2] = {c.vm_pitch(), c.vm_yaw()};
     for (int i = 0; i < kInputs; ++i) {
       if (!std::isfinite(u[i])) return "not finite";
@@ -228,6 +237,7 @@ class PlantNode {
     truth.epoch(epoch_);
     truth.commands_clipped(clipped_);
     truth.commands_rejected(rejected_);
+    truth.controller(commanded_by_);
     truth_writer_.write(truth);
   }
 
@@ -273,11 +283,13 @@ class PlantNode {
   MotorSignals command_;             // in force (held over the sample)
   MotorSignals in_force_at_start_;  // of this sample: what the rate limit is measured from
   const std::uint32_t command_window_;  // samples: a command answering an older measurement is stale
+  CommandArbiter arbiter_{kStandbyHandover};
   const std::uint32_t epoch_;
   std::uint32_t k_ = 0;              // the plant's own clock, in samples
   std::uint32_t last_acceptable_at_ = 0;  // own k when the last acceptable command arrived
   long last_command_k_ = -1;
   std::uint32_t clipped_ = 0, rejected_ = 0;
+  std::uint8_t commanded_by_ = 0;  // ActuatorCommand::controller of the command in force
   bool armed_ = true;
   double start_wall_ = 0, published_at_ = 0;
   std::vector<double> latencies_;

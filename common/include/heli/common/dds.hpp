@@ -110,6 +110,8 @@ class Writer {
     }
   }
   void assert_liveliness() { writer_->assert_liveliness(); }
+  // Identifies this writer in a reader's SampleInfo::publication_handle.
+  fdds::InstanceHandle_t handle() const { return writer_->get_instance_handle(); }
   int matched() const {
     fdds::PublicationMatchedStatus s;
     writer_->get_publication_matched_status(s);

@@ -77,4 +77,30 @@ inline bool answers_recent(std::uint32_t own_epoch, std::uint32_t own_k, std::ui
   return epoch == own_epoch && k <= own_k && own_k - k <= window;
 }
 
+// Which controller's commands an actuator takes when a primary and a hot standby both command
+// (ActuatorCommand::controller: 2 is a standby, anything else counts as a primary): the
+// primary's always; a standby's only once no primary command has been taken for `handover` of
+// the receiver's own samples. A takeover costs `handover` samples plus one, inside the failsafe
+// window, and while the primary lives the standby's commands never reach the motors.
+class CommandArbiter {
+ public:
+  static constexpr std::uint8_t kStandby = 2;
+
+  explicit CommandArbiter(std::uint32_t handover) : handover_(handover) {}
+
+  bool takes(std::uint8_t controller, std::uint32_t own_k) {
+    if (controller != kStandby) {
+      primary_at_ = own_k;
+      primary_seen_ = true;
+      return true;
+    }
+    return !primary_seen_ || own_k - primary_at_ >= handover_;
+  }
+
+ private:
+  std::uint32_t handover_;
+  std::uint32_t primary_at_ = 0;
+  bool primary_seen_ = false;
+};
+
 }  // namespace heli

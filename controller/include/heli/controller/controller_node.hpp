@@ -8,6 +8,8 @@ namespace heli {
 
 struct ControllerNodeOptions {
   bool wait_for_setpoints = false;  // be ready only once a complete set-point schedule arrived
+  bool standby = false;  // a hot standby: commands with a lower ownership strength than a primary,
+                         // following the primary's u(k-1), so that its takeover is bumpless
   double startup_timeout = 30;      // s
 };
 
