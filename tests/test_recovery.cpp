@@ -195,14 +195,15 @@ TEST(Recovery, ARestartedControllerArmAfterTheFailsafeAndARestartedPlantResumeWi
   test::expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
 }
 
-// The rig time from the last sample commanded by `from` to the first commanded by `to`
-// (truth's `controller` column), for every such takeover.
+// The rig time from the last sample whose command came from `from` to the first taken from
+// `to` (truth's `controller` column), for every such takeover.
 std::vector<double> takeovers(const CsvTable& truth, double from, double to) {
   std::vector<double> times;
   const auto& by = truth.column("controller");
   double last_from = NAN;
   for (std::size_t i = 20; i < truth.rows(); ++i) {  // after the start, where the first command wins
-    if (by[i] == from) last_from = truth.column("stamp")[i];
+    const bool arrived = truth.column("command_latency")[i] >= 0;  // else the command in force is held
+    if (by[i] == from && arrived) last_from = truth.column("stamp")[i];
     if (by[i] == to && !std::isnan(last_from)) {
       times.push_back(truth.column("stamp")[i] - last_from);
       last_from = NAN;
