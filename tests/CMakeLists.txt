@@ -52,7 +52,7 @@ heli_test(test_board_bringup heli_gateway)
 add_dependencies(test_board_bringup heli)
 heli_test(test_board_check heli_protocol)
 add_dependencies(test_board_check heli)
-heli_test(test_supervision heli_monitor)
+heli_test(test_supervision ISOLATED heli_monitor)
 add_dependencies(test_supervision heli)
 
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
