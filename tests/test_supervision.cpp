@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <map>
 #include <optional>
 #include <set>
 
@@ -144,6 +145,25 @@ TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {
   // The new controller flew: commands after the restart.
   const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
   EXPECT_GT(commands.column("stamp").back(), 4.0);
+}
+
+// A restarted plant flies a new epoch from k = 0; the killed one's last sample may have died with
+// it, every other sample of both epochs is in the recording (exit 17 otherwise).
+TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {
+  const std::string dir = test::make_test_dir("fault-plant-restart");
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 113), "--scenario", scenario_file(dir, 5), "--record",
+               dir + "/run", "--fault", "plant:restart@2"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  const std::string log = sim.err();
+  EXPECT_NE(log.find("the plant restarted (pid"), std::string::npos) << log;
+  for (int code : {10, 17, 18}) EXPECT_NE(sim.exit_code(), code) << log;
+  const CsvTable m = CsvTable::read(dir + "/run/measurement.csv");
+  std::map<double, std::size_t> per_epoch;
+  for (double e : m.column("epoch")) ++per_epoch[e];
+  ASSERT_EQ(per_epoch.size(), 2u) << "two epochs: the killed plant's and the new one's";
+  const double last_epoch = m.column("epoch").back();
+  EXPECT_EQ(per_epoch[last_epoch], 101u) << "the new plant flew the whole 5 s";
 }
 
 TEST(Supervision, TheHelpListsEveryExitCode) {

@@ -118,7 +118,7 @@ RecordingGap compare(const std::string& topic, const std::map<SampleKey, int>& r
 }  // namespace
 
 std::vector<RecordingGap> check_recording(const std::string& dir, const std::vector<std::string>& topics,
-                                          const FlightSpans& flown_live) {
+                                          const FlightSpans& flown_live, long final_epoch) {
   std::map<std::string, std::map<SampleKey, int>> rows;
   std::map<std::string, CsvTable> tables;
   for (const std::string& topic : topics) {
@@ -142,8 +142,10 @@ std::vector<RecordingGap> check_recording(const std::string& dir, const std::vec
   std::map<std::string, std::set<SampleKey>> required;
   if (listed("plant_truth")) {
     std::set<SampleKey> flown;
+    // An epoch that ended in a kill (a restarted plant) may have lost its last sample with the
+    // process: only the final epoch must hold its last.
     for (const auto& [epoch, range] : span)
-      for (long k = range.first; k <= range.second; ++k) flown.insert({epoch, k});
+      for (long k = range.first; k <= range.second - (epoch == final_epoch ? 0 : 1); ++k) flown.insert({epoch, k});
     required["measurement"] = required["plant_truth"] = flown;
   } else {
     // A board's k runs on while its link is down: the measurements the estimates answer, and the

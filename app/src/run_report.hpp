@@ -59,10 +59,11 @@ struct RecordingGap {
 // for every command, a status for every command, and a command for every sample whose command
 // the plant received (plant_truth.command_latency >= 0).
 // `flown`: per epoch, the first and last k of the flight as the launcher saw it live (the
-// recording alone cannot tell what a killed recorder missed at the end).
+// recording alone cannot tell what a killed recorder missed at the end); `final_epoch`: the one
+// the flight ended in (the others ended when their plant was killed and restarted).
 using FlightSpans = std::map<long, std::pair<long, long>>;
 std::vector<RecordingGap> check_recording(const std::string& run_dir, const std::vector<std::string>& topics,
-                                          const FlightSpans& flown);
+                                          const FlightSpans& flown, long final_epoch);
 void print_run_summary(std::ostream& out, const RunSummary& summary, const std::string& run_dir);
 
 }  // namespace heli

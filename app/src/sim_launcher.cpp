@@ -535,7 +535,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return c.failure_code;
   }
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
-  const std::vector<RecordingGap> gaps = check_recording(dir, loop_topics(on_board, host_loop), watch.spans());
+  const std::vector<RecordingGap> gaps = check_recording(dir, loop_topics(on_board, host_loop), watch.spans(), watch.latest().epoch);
   RunSummary summary;
   try {
     summary = summarize_run(dir, scenario, watch.failsafe().source == "plant" ? FailsafeReport{} : watch.failsafe());
