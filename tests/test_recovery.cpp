@@ -271,5 +271,61 @@ TEST(Recovery, TwoPrimaryControllersAreReported) {
   EXPECT_NE(logs.find("another primary controller commands on domain"), std::string::npos) << logs;
 }
 
+TEST(Recovery, DisarmTurnsTheMotorsOffAndArmBringsThemBackAndBothNeedAPlantToAnswer) {
+  const std::string dir = test::make_test_dir("arm");
+  const std::string config = domain_config(dir, 85);
+  Process lonely({"disarm", "--config", config, "--timeout", "1"}, dir, "lonely");
+  ASSERT_TRUE(lonely.wait(10));
+  EXPECT_EQ(lonely.exit_code(), 1);
+  EXPECT_NE(lonely.err().find("no plant or gateway on domain 85 answered within 1 s"), std::string::npos) << lonely.err();
+
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config}, dir, "controller");
+  Process plant({"plant", "--config", config, "--realtime", "--duration", "5", "--wait-for", "estimator,controller,recorder"},
+                dir, "plant");
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  Process disarm({"disarm", "--config", config}, dir, "disarm");
+  ASSERT_TRUE(disarm.wait(10));
+  EXPECT_EQ(disarm.exit_code(), 0) << disarm.err();
+  EXPECT_NE(disarm.err().find("plant accepted: disarmed at t = "), std::string::npos) << disarm.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));
+  Process arm({"arm", "--config", config}, dir, "arm");
+  ASSERT_TRUE(arm.wait(10));
+  EXPECT_EQ(arm.exit_code(), 0) << arm.err();
+  ASSERT_TRUE(plant.wait(30));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  for (Process* p : {&recorder, &estimator, &controller}) p->signal(SIGTERM);
+  ASSERT_TRUE(recorder.wait(10));
+
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  const long off = first_failsafe(truth);
+  ASSERT_GE(off, 0) << "disarm did not turn the motors off";
+  long back = off;
+  while (back < long(truth.rows()) && truth.column("failsafe")[back] != 0) {
+    EXPECT_EQ(truth.column("vm_pitch")[back], 0.0);
+    ++back;
+  }
+  ASSERT_LT(back, long(truth.rows())) << "arm did not bring the motors back";
+  EXPECT_GT(truth.column("stamp")[back] - truth.column("stamp")[off], 0.5);
+  expect_no_bump(truth);
+  EXPECT_GT(truth.column("vm_pitch").back(), 5.0) << "the motors did not start again";
+}
+
+TEST(Recovery, TheLaunchersStandbyTakesOverFromAKilledPrimaryInLockstep) {
+  const std::string dir = test::make_test_dir("sim-standby");
+  const std::string config = domain_config(dir, 86);
+  Process sim({"sim", "--standby", "--fault", "controller:kill@20", "--config", config, "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_EQ(first_failsafe(truth), -1L);
+  expect_no_bump(truth);
+  EXPECT_EQ(at(truth, "controller", 19.0), 1.0);
+  EXPECT_EQ(at(truth, "controller", 21.0), 2.0);
+  EXPECT_LT(std::abs(at(truth, "psi", 46.95) - 0.3), 0.005);  // the standby flies the rest of the two-step test
+  test::expect_decisions_certified(dir + "/run", config);
+}
+
 }  // namespace
 }  // namespace heli

@@ -79,10 +79,18 @@ FailsafeReport board_failsafe_of(const std::string& dir, FailsafeReport seen) {
 
 using SampleKey = std::pair<long, long>;  // (epoch, k)
 
-std::map<SampleKey, int> sample_counts(const CsvTable& t) {
+// Rows per (epoch, k). Commands are counted per controller (`per_controller`): a primary and
+// a hot standby both answer every sample, once each, and that is no duplicate.
+std::map<SampleKey, int> sample_counts(const CsvTable& t, bool per_controller) {
   std::map<SampleKey, int> counts;
+  std::set<std::pair<SampleKey, int>> seen;
   const bool epochs = t.has("epoch");
-  for (std::size_t i = 0; i < t.rows(); ++i) ++counts[{epochs ? long(t.column("epoch")[i]) : 0, long(t.column("k")[i])}];
+  for (std::size_t i = 0; i < t.rows(); ++i) {
+    const SampleKey key{epochs ? long(t.column("epoch")[i]) : 0, long(t.column("k")[i])};
+    auto [it, first] = counts.try_emplace(key, 1);
+    const bool repeat = !seen.insert({key, per_controller ? int(t.column("controller")[i]) : 0}).second;
+    if (!first && repeat) ++it->second;
+  }
   return counts;
 }
 
@@ -126,7 +134,7 @@ std::vector<RecordingGap> check_recording(const std::string& dir, const std::vec
     rows[topic];  // a topic with no file has no rows
     if (!std::filesystem::exists(path) || std::filesystem::file_size(path) == 0) continue;
     tables.emplace(topic, CsvTable::read(path));
-    rows[topic] = sample_counts(tables.at(topic));
+    rows[topic] = sample_counts(tables.at(topic), topic == "actuator_command" && tables.at(topic).has("controller"));
   }
   const auto listed = [&](const char* topic) { return rows.count(topic) > 0; };
   // The flight: per epoch, every k from the first to the last the plant (or gateway) published.

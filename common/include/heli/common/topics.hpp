@@ -33,13 +33,13 @@
 //   matters, and a controller that joins late still receives all of it.
 // - Node states: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per node (keyed): the latest state of
 //   each node, also for late joiners; it drives the start-up handshake.
-// - Arm requests and replies: RELIABLE, VOLATILE, KEEP_ALL: each one matters, and a plant that
-//   starts later must not act on an old request.
-// - Set-point acknowledgements (replies): RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 256. Discovery is
+// - Arm requests: RELIABLE, VOLATILE, KEEP_ALL: each one matters, and a plant that starts later
+//   must not act on an old request.
+// - Replies (set-point acknowledgements, arm replies): RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 256. Discovery is
 //   not symmetric: the requester's reader may have matched the replier's writer while that
 //   writer has not matched the reader yet, and a volatile reply would be lost (seen on a loaded
 //   machine). Durable, the reply still arrives; each names its request (DDS related sample
-//   identity), so an old reply is never taken for a new one.
+//   identity, or the arm request's id), so an old reply is never taken for a new one.
 // - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
 //   its peers (and the monitor) within a second instead of never (the DDS default). The
 //   heli/node_state writer is the node's heartbeat instead: MANUAL_BY_TOPIC with a 0.5 s lease
@@ -77,7 +77,7 @@ HELI_TOPIC(BoardTelemetry, "heli/board_telemetry", loop)
 HELI_TOPIC(LinkStatus, "heli/link_status", loop)
 HELI_TOPIC(NodeState, "heli/node_state", node_state)
 HELI_TOPIC(ArmRequest, "heli/arm_request", request)
-HELI_TOPIC(ArmReply, "heli/arm_reply", request)
+HELI_TOPIC(ArmReply, "heli/arm_reply", reply)
 HELI_TOPIC(SetpointAck, "heli/setpoint_ack", reply)
 #undef HELI_TOPIC
 
