@@ -166,6 +166,18 @@ TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {
   EXPECT_EQ(per_epoch[last_epoch], 101u) << "the new plant flew the whole 5 s";
 }
 
+// The hot standby is a node of the run like the others: frozen, it is named with its own code.
+TEST(Supervision, AFrozenStandbyIsNamedWithItsCode) {
+  const std::string dir = test::make_test_dir("frozen-standby");
+  Process sim({"sim", "--realtime", "--standby", "--config", domain_config(dir, 114), "--scenario", scenario_file(dir, 6),
+               "--record", dir + "/run", "--fault", "standby:stop@2"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 19) << sim.err();
+  EXPECT_NE(sim.err().find("the standby (pid "), std::string::npos) << sim.err();
+  EXPECT_NE(sim.err().find("is frozen: no heartbeat"), std::string::npos) << sim.err();
+}
+
 TEST(Supervision, TheHelpListsEveryExitCode) {
   const std::string dir = test::make_test_dir("sim-help");
   Process help({"sim", "--help"}, dir, "help");
@@ -173,7 +185,8 @@ TEST(Supervision, TheHelpListsEveryExitCode) {
   EXPECT_EQ(help.exit_code(), 0);
   for (const char* code : {"0 success", "2 bad input", "10 the plant or gateway", "11 the estimator", "12 the controller",
                            "13 the set-point source", "14 the recorder", "15 the virtual board", "16 samples were flown in failsafe",
-                           "17 the recording misses", "18 the run did not end", "130 interrupted", "--fault"})
+                           "17 the recording misses", "18 the run did not end", "19 the hot-standby controller", "130 interrupted",
+                           "--fault"})
     EXPECT_NE(help.out().find(code), std::string::npos) << code << "\n" << help.out();
 }
 

@@ -368,6 +368,7 @@ std::vector<std::string> sim_nodes(const SimOptions& options) {
   if (options.rig == Rig::virtual_board) nodes.push_back("board");
   nodes.push_back(on_board ? "gateway" : "plant");
   if (!on_board || !options.onboard_mpc) nodes.insert(nodes.end(), {"estimator", "controller"});
+  if ((!on_board || !options.onboard_mpc) && options.standby) nodes.push_back("standby");
   nodes.insert(nodes.end(), {"setpoints", "recorder"});
   return nodes;
 }
