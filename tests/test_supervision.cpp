@@ -67,7 +67,7 @@ struct FrozenCase {
 class FrozenNode : public testing::TestWithParam<FrozenCase> {};
 
 // SIGSTOP through --fault: waitpid cannot see it, the heartbeat does. The launcher names the node
-// (within 2 s of the fault, measured here, generously: the heartbeat's lease is 0.5 s), kills it
+// (within 2 s of the fault, measured here, generously: the heartbeat's lease is 0.75 s), kills it
 // (a stopped process must not outlive the run) and exits with the node's code.
 TEST_P(FrozenNode, IsNamedWithin2sAndTheRunStopsWithItsCode) {
   const FrozenCase c = GetParam();

@@ -274,10 +274,10 @@ class DomainWatch {
     }
   }
 
-  // Run time since the latest measurement beyond two samples' worth (0 while they come in time).
+  // Run time since the latest measurement beyond the next one's (0 while they come in time).
   double lateness() const {
     if (!started_) return 0;
-    return std::max(0.0, (wall_seconds() - last_arrival_) * speed_ - 2 * Ts_);
+    return std::max(0.0, (wall_seconds() - last_arrival_) * speed_ - Ts_);
   }
 
   void take_links() {
@@ -504,7 +504,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     }
     for (Child& c : children) {
       if (c.exited || !watch.frozen(c.name)) continue;
-      log->error("the {} (pid {}) is frozen: no heartbeat for {:.1f} s{}: stopping every node", c.name, c.pid,
+      log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s{}: stopping every node", c.name, c.pid,
                  topics::kHeartbeatLease, c.stopped_by.empty() ? "" : " (stopped by --fault " + c.stopped_by + ")");
       stop_after_freeze(children, c);
       return c.failure_code;

@@ -42,7 +42,7 @@
 //   identity, or the arm request's id), so an old reply is never taken for a new one.
 // - Liveliness: AUTOMATIC with a 1 s lease on every writer, so a crashed process is noticed by
 //   its peers (and the monitor) within a second instead of never (the DDS default). The
-//   heli/node_state writer is the node's heartbeat instead: MANUAL_BY_TOPIC with a 0.5 s lease
+//   heli/node_state writer is the node's heartbeat instead: MANUAL_BY_TOPIC with a 0.75 s lease
 //   (kHeartbeatLease), asserted by the node's main loop, so `heli sim` names a frozen or
 //   deadlocked node, which AUTOMATIC liveliness (asserted by DDS's own threads) would not.
 #pragma once
@@ -104,7 +104,8 @@ void for_each_data_topic(F&& f) {
 enum class NodeStateValue : std::uint8_t { starting = 0, ready = 1, running = 2, failsafe = 3, finished = 4 };
 
 constexpr int kLoopWriterDepth = 8192;
-constexpr double kHeartbeatLease = 0.5;   // s, of heli/node_state writers
+constexpr double kHeartbeatLease = 0.75;  // s, of heli/node_state writers: 7 beats missed (a node
+                                          // starved on a loaded machine) before it counts as frozen
 constexpr double kHeartbeatPeriod = 0.1;  // s, between two assertions by a node's main loop
 
 }  // namespace heli::topics
