@@ -282,7 +282,9 @@ TEST(Recovery, DisarmTurnsTheMotorsOffAndArmBringsThemBackAndBothNeedAPlantToAns
   Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
   Process estimator({"estimator", "--config", config}, dir, "estimator");
   Process controller({"controller", "--config", config}, dir, "controller");
-  Process plant({"plant", "--config", config, "--realtime", "--duration", "5", "--wait-for", "estimator,controller,recorder"},
+  // Long enough that `heli disarm` and `heli arm` (each discovering the plant, up to ~3 s on a
+  // busy machine) both find it flying.
+  Process plant({"plant", "--config", config, "--realtime", "--duration", "12", "--wait-for", "estimator,controller,recorder"},
                 dir, "plant");
   std::this_thread::sleep_for(std::chrono::milliseconds(2000));
   Process disarm({"disarm", "--config", config}, dir, "disarm");
