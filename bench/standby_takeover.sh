@@ -34,13 +34,12 @@ awk -F, '
     by = $col["controller"]; t = $col["stamp"]; arrived = $col["command_latency"] >= 0
     failsafe += $col["failsafe"]
     if (by == 1 && arrived) last = t
-    if (by == 2 && prev == 1 && last != "") { take[++n] = t - last }
+    if (by == 2 && prev == 1 && last != "") printf "%.0f\n", (t - last) * 1000
     prev = by
   }
-  END {
-    for (i = 1; i <= n; ++i) printf "takeover %2d: %4.0f ms\n", i, take[i] * 1000
-    asort(take)
-    if (n == 0) { print "no takeover"; exit 1 }
-    printf "%d takeovers: median %.0f ms, max %.0f ms; failsafe samples %d\n", n, take[int((n + 1) / 2)] * 1000, take[n] * 1000, failsafe
-  }' "$dir/run/plant_truth.csv"
+  END { printf "failsafe %d\n", failsafe > "/dev/stderr" }' "$dir/run/plant_truth.csv" 2> "$dir/failsafe.txt" | sort -n > "$dir/takeovers.txt"
+count=$(wc -l < "$dir/takeovers.txt")
+if [ "$count" -eq 0 ]; then echo "no takeover (see $dir)"; exit 1; fi
+echo "takeovers (ms of rig time): $(tr '\n' ' ' < "$dir/takeovers.txt")"
+echo "$count takeovers: median $(sed -n "$(( (count + 1) / 2 ))p" "$dir/takeovers.txt") ms, max $(tail -1 "$dir/takeovers.txt") ms; $(cat "$dir/failsafe.txt") samples"
 echo "run: $dir"
