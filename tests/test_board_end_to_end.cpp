@@ -34,8 +34,8 @@ double logged_time(const std::string& log, const std::string& pattern) {
 
 TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
   const std::string dir = test::make_test_dir("vb-host");
-  Process sim({"sim", "--rig", "virtual", "--speed", "2", "--config", domain_config(dir, 51), "--record", dir + "/run"}, dir, "sim");
-  ASSERT_TRUE(sim.wait(120));
+  Process sim({"sim", "--rig", "virtual", "--speed", "1", "--config", domain_config(dir, 51), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(150));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
   expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
@@ -45,10 +45,10 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestInHostControlMode) {
 
 TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
   const std::string dir = test::make_test_dir("vb-onboard");
-  Process sim({"sim", "--rig", "virtual", "--mode", "onboard", "--speed", "2", "--config", domain_config(dir, 52), "--record",
+  Process sim({"sim", "--rig", "virtual", "--mode", "onboard", "--speed", "1", "--config", domain_config(dir, 52), "--record",
                dir + "/run"},
               dir, "sim");
-  ASSERT_TRUE(sim.wait(120));
+  ASSERT_TRUE(sim.wait(150));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   expect_two_step_tracked(CsvTable::read(dir + "/run/measurement.csv"));
   const CsvTable telemetry = CsvTable::read(dir + "/run/board_telemetry.csv");
@@ -57,6 +57,9 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
   EXPECT_FALSE(std::filesystem::exists(dir + "/run/actuator_command.csv")) << "the host controller ran";
 }
 
+// Board flights run at real time: the board's 200 ms link timeout is board time, and at twice real
+// time it left a busy host only 100 ms of wall time (the tests failed safe under load).
+
 // The constrained scenario through the virtual board, in both modes: no failsafe (the board's
 // state never 3), every bound reached exactly, every set-point reached: to 0.01 rad with the MPC
 // on board, to 0.02 rad from the host, whose commands take effect one board tick later (a
@@ -64,7 +67,7 @@ TEST(BoardEndToEnd, VirtualBoardFliesTheTwoStepTestWithTheMpcOnBoard) {
 void fly_constrained_on_the_board(const std::string& mode, int domain) {
   const std::string dir = test::make_test_dir("vb-constrained-" + mode);
   const std::string config = domain_config(dir, domain, Process::slurp(test::kConstrainedDir + "/config.yaml"));
-  Process sim({"sim", "--rig", "virtual", "--mode", mode, "--speed", "2", "--config", config, "--scenario",
+  Process sim({"sim", "--rig", "virtual", "--mode", mode, "--speed", "1", "--config", config, "--scenario",
                test::kConstrainedDir + "/scenario.yaml", "--record", dir + "/run"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(150));
