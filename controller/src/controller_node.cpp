@@ -171,8 +171,11 @@ class ControllerNode {
     const Mpc::Input off = (applied - u_prev_).cwiseAbs();
     const auto& du_max = mpc_.limits().du_max;
     if ((off.array() <= du_max.array()).all()) return;
-    node_.log->warn("k={}: the plant applied ({}, {}) %, not u(k-1) = ({}, {}) %: continuing from the applied signal", k,
-                    applied(0), applied(1), u_prev_(0), u_prev_(1));
+    // Every other sample while the plant's motors are off: logged at the start, then sparsely.
+    if (++followed_applied_ <= 3 || followed_applied_ % 200 == 0)
+      node_.log->warn("k={}: the plant applied ({}, {}) %, not u(k-1) = ({}, {}) %: continuing from the applied signal ({} "
+                      "times so far)",
+                      k, applied(0), applied(1), u_prev_(0), u_prev_(1), followed_applied_);
     u_prev_ = applied.cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
   }
 
@@ -228,6 +231,7 @@ class ControllerNode {
   const Role role_;
   msg::ActuatorCommand owner_command_;
   bool has_owner_command_ = false, rival_reported_ = false;
+  std::uint64_t followed_applied_ = 0;
   NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;
   Reader<msg::SetPoint> setpoint_reader_;
