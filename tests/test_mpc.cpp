@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <functional>
+#include <random>
 
 #include "heli/common/step_metrics.hpp"
 #include "heli/controller/incremental_mpc.hpp"
@@ -146,13 +147,36 @@ TEST(Mpc, LargeStepsDriveTheConstraintsAndEveryCommandRespectsThem) {
   tuning.Q[0] = tuning.Q[1] = 500;  // aggressive: the rate limit and the 0 % bound become active
   const Trace tr = fly(tuning, {{0, 0, 0}, {1, 0.5, -1.0}, {15, -0.3, 1.0}}, 30, nonlinear_sample);
   EXPECT_GT(tr.active_samples, 10);
-  EXPECT_LE(tr.max_du, 5 + 1e-9);
+  EXPECT_LE(tr.max_du, 5);  // exactly: the control law projects onto the limits
   for (int i = 0; i < 2; ++i) {
-    EXPECT_GE(tr.min_u[i], -1e-9);
-    EXPECT_LE(tr.max_u[i], 100 + 1e-9);
+    EXPECT_GE(tr.min_u[i], 0);
+    EXPECT_LE(tr.max_u[i], 100);
   }
   EXPECT_LT(std::abs(tr.theta.back() + 0.3), 5e-3);
   EXPECT_LT(std::abs(tr.psi.back() - 1.0), 5e-3);
+}
+
+// The projection of the control law: whatever is wanted, the result meets both limits of
+// eq (24) exactly in the arithmetic of the scalar type (|u - u_prev| <= du_max included, where
+// u_prev +- du_max rounds), and a wanted u that meets them is left as it is.
+template <typename Scalar>
+void expect_rate_limit_exact() {
+  ActuatorLimits<Scalar> limits;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> prev(0, 100), wanted(-50, 150), rate(1e-3, 20);
+  using Input = typename ActuatorLimits<Scalar>::Input;
+  for (int n = 0; n < 200000; ++n) {
+    limits.du_max = Input::Constant(Scalar(n % 2 ? 5.0 : rate(rng)));
+    const Input u_prev(Scalar(prev(rng)), Scalar(prev(rng))), w(Scalar(wanted(rng)), Scalar(wanted(rng)));
+    const Input u = limits.rate_limit(w, u_prev);
+    ASSERT_TRUE(limits.within_limits(u, u_prev)) << "u_prev " << u_prev.transpose() << " wanted " << w.transpose();
+    if (limits.within_limits(w, u_prev)) ASSERT_EQ(u, w);
+  }
+}
+
+TEST(ActuatorLimits, TheProjectionMeetsBothLimitsExactlyInDoubleAndInFloat) {
+  expect_rate_limit_exact<double>();
+  expect_rate_limit_exact<float>();
 }
 
 TEST(Mpc, ANonOptimalSolveHoldsThePreviousInputClippedToTheBounds) {
