@@ -101,7 +101,9 @@ INSTANTIATE_TEST_SUITE_P(EveryNode, FrozenNode,
 // exits 16 with the first failsafe sample in its summary.
 TEST(Supervision, AKilledControllerEndsTheRunWithTheFailsafeCodeAndSaysWhere) {
   const std::string dir = test::make_test_dir("fault-kill");
-  Process sim({"sim", "--config", domain_config(dir, 105), "--scenario", scenario_file(dir, 6), "--record", dir + "/run",
+  // 60 s of rig time: a lockstep plant flies ~3500 samples/s, and the kill must land well before
+  // the end even when a busy machine delays it.
+  Process sim({"sim", "--config", domain_config(dir, 105), "--scenario", scenario_file(dir, 60), "--record", dir + "/run",
                "--fault", "controller:kill@2"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(60));
