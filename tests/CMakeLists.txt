@@ -24,7 +24,8 @@ function(heli_test name)
                                              HELI_TEST_SOURCE_DIR="${CMAKE_CURRENT_SOURCE_DIR}")
   target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   add_dependencies(${name} heli_test_data)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
+  # A bound on every test: a hang fails in minutes, not in ctest's default 25.
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES TIMEOUT 300)
 endfunction()
 
 heli_test(test_qp_solver heli_qp_file)

@@ -20,7 +20,7 @@ class ControllerNode {
   ControllerNode(const Config& config, const ControllerNodeOptions& options)
       : config_(config),
         options_(options),
-        estimates_(std::uint32_t(std::ceil(config.estimate_timeout / config.mpc.Ts)) + 1, config.estimate_timeout),
+        estimates_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
         role_(options.standby ? Role::standby : Role::primary),
         node_(config.domain, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),

@@ -56,7 +56,7 @@ class EstimatorNode {
       : config_(config),
         options_(options),
         estimator_(config),
-        measurements_(std::uint32_t(std::ceil(config.estimate_timeout / config.mpc.Ts)) + 1, config.estimate_timeout),
+        measurements_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
         node_(config.domain, "estimator"),
         measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
         estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {

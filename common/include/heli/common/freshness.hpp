@@ -4,6 +4,7 @@
 // keep the plant's failsafe from tripping.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 
 namespace heli {
@@ -24,6 +25,11 @@ class SampleStream {
   };
 
   SampleStream(std::uint32_t max_gap, double silence) : max_gap_(max_gap), silence_(silence) {}
+  // A stream of period Ts whose consumer times out after `timeout` s: it accepts gaps of up to
+  // the timeout's samples and re-synchronises after the timeout.
+  static SampleStream for_timeout(double timeout, double Ts) {
+    return {std::uint32_t(std::ceil(timeout / Ts)) + 1, timeout};
+  }
 
   Verdict admit(std::uint32_t epoch, std::uint32_t k, double now) {
     if (!started_ || now - accepted_at_ > silence_) {
