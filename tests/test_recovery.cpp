@@ -91,17 +91,21 @@ TEST(Recovery, ForgedSamplesAreIgnoredAndTheFailsafeStillTripsWhenTheControllerS
   Process plant({"plant", "--config", config, "--realtime", "--duration", "10", "--wait-for",
                  "estimator,controller,recorder,setpoints"},
                 dir, "plant");
-  Forger forger(81);
-  forger.start();
+  auto forger = std::make_unique<Forger>(81);
+  forger->start();
   std::this_thread::sleep_for(std::chrono::milliseconds(7500));
   controller.signal(SIGKILL);  // the forger goes on: its commands must not keep the motors running
   ASSERT_TRUE(plant.wait(30));
-  forger.stop();
+  forger->stop();
+  const int forged = forger->sent();
+  // Gone while its readers still live: a Fast DDS 2.9 writer whose history holds unacknowledged
+  // samples of departed readers was once seen to livelock in its destructor.
+  forger.reset();
   EXPECT_EQ(plant.exit_code(), 0) << plant.err();
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
   for (Process* p : {&recorder, &estimator, &setpoints}) p->signal(SIGTERM);
   ASSERT_TRUE(recorder.wait(10));
-  ASSERT_GT(forger.sent(), 300);
+  ASSERT_GT(forged, 300);
 
   const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
   const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
