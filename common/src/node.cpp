@@ -123,6 +123,17 @@ bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) 
   return it != states_.end() && it->second == state;
 }
 
+SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, const char* what, const char* doing,
+                                   std::uint32_t epoch, std::uint32_t k) {
+  const SampleStream::Verdict v = stream.admit(epoch, k, wall_seconds());
+  if (v == SampleStream::Verdict::resync)
+    node.lifecycle.set(topics::NodeStateValue::running, std::string(doing) + " from " + what + " k=" + std::to_string(k) +
+                                                            " of epoch " + std::to_string(epoch));
+  else if (v != SampleStream::Verdict::next && (stream.rejected() <= 10 || stream.rejected() % 1000 == 0))
+    node.log->error("ignored {} k={} epoch {}: {} ({} ignored so far)", what, k, epoch, to_string(v), stream.rejected());
+  return v;
+}
+
 void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
                          const std::string& input, const std::string& consequence) {
   if (lifecycle.state() != topics::NodeStateValue::running) return;

@@ -119,19 +119,12 @@ class ControllerNode {
   // ignored. The first estimate, or one after a silence (a restarted plant, a frozen
   // controller), starts afresh: at rest (dx = 0) and from the signal the plant applies.
   bool admit(const msg::StateEstimate& e, const Eigen::Matrix<double, kStates, 1>& state) {
-    const SampleStream::Verdict v = estimates_.admit(e.epoch(), e.k(), wall_seconds());
-    if (v == SampleStream::Verdict::next) return true;
+    const auto v = admit_sample(node_, estimates_, "estimate", "commanding", e.epoch(), e.k());
     if (v == SampleStream::Verdict::resync) {
       x_prev_ = state;
       u_prev_ = Mpc::Input(e.u_applied()[0], e.u_applied()[1]).cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
-      node_.lifecycle.set(NodeStateValue::running, "commanding from estimate k=" + std::to_string(e.k()) +
-                                                       " of epoch " + std::to_string(e.epoch()));
-      return true;
     }
-    if (estimates_.rejected() <= 10 || estimates_.rejected() % 1000 == 0)
-      node_.log->error("ignored estimate k={} epoch {}: {} ({} ignored so far)", e.k(), e.epoch(), to_string(v),
-                       estimates_.rejected());
-    return false;
+    return v == SampleStream::Verdict::next || v == SampleStream::Verdict::resync;
   }
 
   // The primary's commands: a standby remembers the latest, to continue from it; a primary

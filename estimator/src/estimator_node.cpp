@@ -115,18 +115,9 @@ class EstimatorNode {
   // the estimate. A new epoch (a restarted plant) or a gap restarts the filter from the
   // measurement.
   bool admit(const msg::Measurement& m) {
-    const SampleStream::Verdict v = measurements_.admit(m.epoch(), m.k(), wall_seconds());
-    if (v == SampleStream::Verdict::next) return true;
-    if (v == SampleStream::Verdict::resync) {
-      estimator_.restart();
-      node_.lifecycle.set(NodeStateValue::running, "estimating from measurement k=" + std::to_string(m.k()) +
-                                                       " of epoch " + std::to_string(m.epoch()));
-      return true;
-    }
-    if (measurements_.rejected() <= 10 || measurements_.rejected() % 1000 == 0)
-      node_.log->error("ignored measurement k={} epoch {}: {} ({} ignored so far)", m.k(), m.epoch(), to_string(v),
-                       measurements_.rejected());
-    return false;
+    const auto v = admit_sample(node_, measurements_, "measurement", "estimating", m.epoch(), m.k());
+    if (v == SampleStream::Verdict::resync) estimator_.restart();
+    return v == SampleStream::Verdict::next || v == SampleStream::Verdict::resync;
   }
 
   // Stale state must not reach the controller: when measurements stop, so do the estimates

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "heli/common/dds.hpp"
+#include "heli/common/freshness.hpp"
 
 namespace heli {
 
@@ -85,6 +86,12 @@ struct NodeContext {
   NodeLifecycle lifecycle;
   PeerStates peers;
 };
+
+// Admits one sample (epoch, k) of `stream`, the node's input of kind `what` ("measurement"):
+// logs one it ignores (the first ten, then every thousandth); on a re-synchronisation the
+// node's state reads "<doing> from <what> k=K of epoch E". Act on `next` and `resync`.
+SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, const char* what, const char* doing,
+                                   std::uint32_t epoch, std::uint32_t k);
 
 // A running node whose input went silent for longer than `timeout` (wall seconds since
 // `last_input`) leaves running: ready again if the run is over (a node started by hand then
