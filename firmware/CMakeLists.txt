@@ -1,5 +1,5 @@
 # The embedded firmware: a standalone cross build (not part of the host project).
-#   cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake
+#   cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=$PWD/firmware/cmake/arm-none-eabi.cmake
 #   cmake --build build-fw -j2 && ctest --test-dir build-fw --output-on-failure
 # Images:
 #   heli_k64f.elf/.bin      NXP FRDM-K64F (MK64FN1M0VLL12), the paper's board

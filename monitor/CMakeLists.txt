@@ -7,9 +7,9 @@ add_custom_command(
           -P ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake
   DEPENDS ${PROJECT_SOURCE_DIR}/idl/heli.idl ${CMAKE_CURRENT_SOURCE_DIR}/embed_text.cmake)
 
-add_library(heli_monitor src/csv_format.cpp src/csv_table.cpp src/monitor_node.cpp src/cdr.cpp src/mcap_writer.cpp src/discovery.cpp src/live_view.cpp ${HELI_IDL_TEXT_HEADER})
+add_library(heli_monitor src/csv_format.cpp src/csv_table.cpp src/monitor_node.cpp src/cdr.cpp src/mcap_writer.cpp src/discovery.cpp src/live_view.cpp src/topic_tools.cpp ${HELI_IDL_TEXT_HEADER})
 target_include_directories(heli_monitor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(heli_monitor PUBLIC heli_config heli_node)
+target_link_libraries(heli_monitor PUBLIC heli_config heli_node PRIVATE heli_protocol)
 
 # `heli bridge`: the Foxglove WebSocket server (websocketpp on standalone asio, header-only).
 find_package(nlohmann_json 3 REQUIRED)

@@ -90,3 +90,7 @@ add_test(NAME mcap_recorder_interrupted COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT
 add_test(NAME mcap_sim_recorder_killed COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/mcap_tests.sh killed-recorder $<TARGET_FILE:heli> ${HELI_MCAP_JS} ${HELI_MCAP_WORK}/sim_killed 110)
 set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recorder_interrupted mcap_sim_recorder_killed
                      PROPERTIES FIXTURES_REQUIRED heli_mcap_js TIMEOUT 120)
+
+# heli topics / echo / hz against a real-time run; nodes started by hand end with their run.
+heli_test(test_topic_tools ISOLATED heli_monitor)
+add_dependencies(test_topic_tools heli)

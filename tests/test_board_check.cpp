@@ -179,8 +179,8 @@ TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
     EXPECT_TRUE(std::regex_search(check.screen(), std::regex(line))) << line << "\n" << check.screen();
   // The board itself: armed in motor-test mode twice, back to disarmed each time.
   const std::string log = rig.board.log();
-  EXPECT_NE(log.find("board state 2 (fault 0)"), std::string::npos) << log;
-  EXPECT_EQ(log.find("board state 3"), std::string::npos) << "the board went to failsafe:\n" << log;
+  EXPECT_NE(log.find("board state running (fault none)"), std::string::npos) << log;
+  EXPECT_EQ(log.find("board state failsafe"), std::string::npos) << "the board went to failsafe:\n" << log;
 }
 
 TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
@@ -208,7 +208,7 @@ TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(pitch motor +FAIL  stopped by a key)"))) << check.screen();
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(yaw motor +-)"))) << check.screen();
   const std::string log = rig.board.log();
-  const std::size_t running = log.rfind("board state 2"), disarmed = log.rfind("board state 0");
+  const std::size_t running = log.rfind("board state running"), disarmed = log.rfind("board state disarmed");
   ASSERT_NE(running, std::string::npos) << log;
   ASSERT_NE(disarmed, std::string::npos) << log;
   EXPECT_GT(disarmed, running) << log;
@@ -256,7 +256,7 @@ TEST(BoardCheck, ReversedAndMissingCountsFailWithWhatToCheck) {
   check.type("n");
   EXPECT_EQ(check.exit_code(), 1) << check.screen();
   EXPECT_TRUE(std::regex_search(check.screen(), std::regex(R"(pitch motor +SKIP)"))) << check.screen();
-  EXPECT_EQ(rig.board.log().find("board state 2"), std::string::npos) << "a motor was armed";
+  EXPECT_EQ(rig.board.log().find("board state running"), std::string::npos) << "a motor was armed";
 }
 
 // A board played by the test on a pty, as the K64F after a fault reset: Status, FaultReport and

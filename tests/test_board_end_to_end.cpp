@@ -98,7 +98,7 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   EXPECT_NE(sim.out().find(" in failsafe from k="), std::string::npos) << sim.out();
   EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
   const std::string log = sim.err();
-  const double unplugged = logged_time(log, "UART unplugged for 1 s"), failsafe = logged_time(log, R"(board state 3 \(fault 1\))");
+  const double unplugged = logged_time(log, "UART unplugged for 1 s"), failsafe = logged_time(log, R"(board state failsafe \(fault link lost\))");
   ASSERT_FALSE(std::isnan(unplugged)) << log;
   ASSERT_FALSE(std::isnan(failsafe)) << log;
   EXPECT_LE(failsafe - unplugged, 0.2 + 1e-6);  // the last frame came before the unplug

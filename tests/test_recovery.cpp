@@ -151,14 +151,15 @@ TEST(Recovery, ARestartedControllerArmAfterTheFailsafeAndARestartedPlantResumeWi
                                                "--wait-for", "estimator,controller,recorder,setpoints"};
   Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
   Process setpoints({"scenario", "--config", config, "--scenario", scenario}, dir, "setpoints");
-  Process estimator({"estimator", "--config", config}, dir, "estimator");
-  auto controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config}, dir, "controller");
+  // --stay: both serve the second plant too.
+  Process estimator({"estimator", "--config", config, "--stay"}, dir, "estimator");
+  auto controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config, "--stay"}, dir, "controller");
   Process plant(plant_args, dir, "plant");
   std::this_thread::sleep_for(std::chrono::milliseconds(2500));
   // The controller dies and comes back after 1 s: the plant failed safe meanwhile and stays off.
   controller.reset();
   std::this_thread::sleep_for(std::chrono::milliseconds(1000));
-  controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config}, dir, "controller2");
+  controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config, "--stay"}, dir, "controller2");
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   Process arm({"arm", "--config", config}, dir, "arm");
   ASSERT_TRUE(arm.wait(10));

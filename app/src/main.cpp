@@ -13,6 +13,7 @@
 #include "heli/protocol/link_rate.hpp"
 #include "heli/monitor/foxglove_bridge.hpp"
 #include "heli/monitor/monitor_node.hpp"
+#include "heli/monitor/topic_tools.hpp"
 #include "heli/plant/plant_node.hpp"
 #include "arm.hpp"
 #include "board_check.hpp"
@@ -34,7 +35,7 @@ struct CommonOptions {
 void add_common(CLI::App* cmd, CommonOptions& o) {
   cmd->add_option("--config", o.config_path, "YAML file overriding any subset of the built-in defaults")
       ->check(CLI::ExistingFile);
-  cmd->add_option("--domain", o.domain, "DDS domain id (overrides dds.domain)")->check(CLI::Range(0, 232));
+  cmd->add_option("--domain", o.domain, "DDS domain id (default: dds.domain of --config, built in 0)")->check(CLI::Range(0, 232));
 }
 
 heli::Config load(const CommonOptions& o) {
@@ -113,10 +114,12 @@ int main(int argc, char** argv) {
   auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
   plant_lockstep->excludes(plant_realtime);
   plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(heli::finite_range(0.001, 86400.0));
-  plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts");
+  plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts")->capture_default_str();
 
   auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
+  heli::EstimatorNodeOptions estimator_options;
   add_common(estimator, common);
+  estimator->add_flag("--stay", estimator_options.stay, "once the run is over, wait for the next plant instead of exiting");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
@@ -125,6 +128,7 @@ int main(int argc, char** argv) {
                        "be ready only once a complete set-point schedule has arrived");
   controller->add_flag("--standby", controller_options.standby,
                        "a hot standby: the plant takes its commands only once the primary has been silent for 100 ms");
+  controller->add_flag("--stay", controller_options.stay, "once the run is over, wait for the next plant instead of exiting");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);
@@ -157,6 +161,26 @@ int main(int argc, char** argv) {
   std::string wait_topics;
   monitor->add_option("--wait-for-topics", wait_topics, "comma-separated topics (without heli/) that must have a writer before it is ready");
 
+  auto* topics = app.add_subcommand("topics", "list every heli topic on the domain: type, QoS, writers and readers");
+  double topics_wait = 2;
+  add_common(topics, common);
+  topics->add_option("--wait", topics_wait, "s of discovery before the list is printed")
+      ->check(heli::finite_range(0.1, 60.0))
+      ->capture_default_str();
+  auto* echo = app.add_subcommand("echo", "print the samples of a topic as they arrive (Ctrl-C stops)");
+  heli::EchoOptions echo_options;
+  add_common(echo, common);
+  echo->add_option("TOPIC", echo_options.topic, "heli/measurement or measurement (one of " + heli::data_topic_list() + ")")->required();
+  echo->add_option("--count", echo_options.count, "exit after N samples (default: until Ctrl-C)")->check(CLI::Range(1L, 1000000000L));
+  auto* echo_csv = echo->add_flag("--csv", "CSV: a header, then one row per sample (the recorder's columns)");
+  auto* echo_json = echo->add_flag("--json", "one JSON object per line and sample");
+  echo_csv->excludes(echo_json);
+  auto* hz = app.add_subcommand("hz", "rate, jitter and deadline misses of a topic, once a second (Ctrl-C stops)");
+  heli::HzOptions hz_options;
+  add_common(hz, common);
+  hz->add_option("TOPIC", hz_options.topic, "heli/measurement or measurement (one of " + heli::data_topic_list() + ")")->required();
+  hz->add_option("--window", hz_options.window, "intervals the statistics are taken over")->check(CLI::Range(2, 100000))->capture_default_str();
+
   auto* bridge = app.add_subcommand("bridge", "serve every heli topic live to Foxglove (WebSocket, foxglove.websocket.v1)");
   heli::BridgeOptions bridge_options;
   add_common(bridge, common);
@@ -185,17 +209,20 @@ int main(int argc, char** argv) {
 
   auto* gateway = app.add_subcommand("gateway", "map the board's serial protocol to the heli topics");
   heli::GatewayOptions gateway_options;
-  std::string gateway_mode = "host", gateway_wait = "estimator,controller";
+  std::string gateway_mode = "host", gateway_wait;
   add_common(gateway, common);
   gateway->add_option("--port", gateway_options.port,
                       "serial device, e.g. /dev/ttyACM0 (one that is no terminal is refused; a missing one is waited for)")
       ->required();
   gateway->add_option("--baud", gateway_options.baud, "baud rate: 115200 (default), 230400, 250000, 500000, 1000000");
   gateway->add_option("--mode", gateway_mode, "host: forward the controller's commands; onboard: forward set-points")
-      ->check(CLI::IsMember({"host", "onboard"}));
+      ->check(CLI::IsMember({"host", "onboard"}))
+      ->capture_default_str();
   gateway->add_option("--duration", gateway_options.duration, "s of board time after arming (default: until stopped)")
       ->check(heli::finite_range(0.0, 86400.0));
-  gateway->add_option("--wait-for", gateway_wait, "comma-separated nodes that must be ready before the board is armed");
+  gateway->add_option("--wait-for", gateway_wait,
+                      "comma-separated nodes that must be ready before the board is armed, waited for up to 30 s "
+                      "(default: estimator,controller with --mode host, none with --mode onboard)");
 
   auto* board = app.add_subcommand("board", "tools for a real board");
   board->require_subcommand(1);
@@ -309,7 +336,7 @@ int main(int argc, char** argv) {
       plant_options.wait_for = split(wait_for);
       return heli::run_plant_node(c, plant_options);
     }
-    if (*estimator) return heli::run_estimator_node(c, {});
+    if (*estimator) return heli::run_estimator_node(c, estimator_options);
     if (*controller) return heli::run_controller_node(c, controller_options);
     if (*scenario) return heli::run_scenario_source(c, scenario_of(scenario_path, c));
     if (*replay) return heli::run_replay(c, replay_options);
@@ -322,8 +349,19 @@ int main(int argc, char** argv) {
     }
     if (*gateway) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
+      if (gateway->count("--wait-for") == 0 && gateway_options.mode == heli::proto::Mode::host_control)
+        gateway_wait = "estimator,controller";
       gateway_options.wait_for = split(gateway_wait);
       return heli::run_gateway(c, gateway_options);
+    }
+    if (*topics) return heli::run_topics(c, topics_wait);
+    if (*echo || *hz) {
+      std::string& topic = *echo ? echo_options.topic : hz_options.topic;
+      const std::string named = heli::data_topic_named(topic);
+      if (named.empty()) return refuse("TOPIC " + topic, "no such topic (one of " + heli::data_topic_list() + ")");
+      topic = named;
+      echo_options.format = *echo_csv ? heli::EchoFormat::csv : *echo_json ? heli::EchoFormat::json : heli::EchoFormat::yaml;
+      return *echo ? heli::run_echo(c, echo_options) : heli::run_hz(c, hz_options);
     }
     if (*monitor) {
       monitor_options.live = !quiet;

@@ -28,8 +28,7 @@ int run_scenario_source(const Config& config, const Scenario& scenario) {
     const ScenarioStep& s = scenario.steps[i];
     writer.write(make_setpoint(s.t, s.theta, s.psi, i, scenario.steps.size()));
   }
-  node.lifecycle.set(topics::NodeStateValue::ready, std::to_string(scenario.steps.size()) + " set-points over " +
-                                                   std::to_string(scenario.duration) + " s");
+  node.lifecycle.set(topics::NodeStateValue::ready, fmt::format("{} set-points over {:g} s", scenario.steps.size(), scenario.duration));
   while (!stop_requested()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
   return 0;
 }

@@ -449,9 +449,11 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
                         10, true});
   }
   if (host_loop) {
-    children.push_back({"estimator", with({"estimator"}, {}), 11});
-    children.push_back({"controller", with({"controller"}, {"--wait-setpoints"}), 12});
-    if (options.standby) children.push_back({"standby", with({"controller"}, {"--wait-setpoints", "--standby"}), sim_exit::standby_failed});
+    // --stay: the launcher ends every node itself, once the recording is complete.
+    children.push_back({"estimator", with({"estimator"}, {"--stay"}), 11});
+    children.push_back({"controller", with({"controller"}, {"--wait-setpoints", "--stay"}), 12});
+    if (options.standby)
+      children.push_back({"standby", with({"controller"}, {"--wait-setpoints", "--standby", "--stay"}), sim_exit::standby_failed});
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
   children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});

@@ -134,16 +134,22 @@ SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, cons
   return v;
 }
 
-void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
-                         const std::string& input, const std::string& consequence) {
-  if (lifecycle.state() != topics::NodeStateValue::running) return;
+bool watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
+                         const std::string& input, const std::string& consequence, bool stay) {
+  if (lifecycle.state() != topics::NodeStateValue::running) return false;
   const double silence = wall_seconds() - last_input;
-  if (silence <= timeout) return;
-  if (peers.run_finished())
-    lifecycle.set(topics::NodeStateValue::ready, "the run is over: waiting for a plant");
-  else
+  if (silence <= timeout) return false;
+  if (!peers.run_finished()) {
     lifecycle.set(topics::NodeStateValue::failsafe,
                   "no " + input + " for " + std::to_string(int(silence * 1000)) + " ms: " + consequence);
+    return false;
+  }
+  if (stay) {
+    lifecycle.set(topics::NodeStateValue::ready, "the run is over: waiting for a plant (--stay)");
+    return false;
+  }
+  lifecycle.set(topics::NodeStateValue::finished, "the run is over: exiting (--stay would wait for the next plant)");
+  return true;
 }
 
 }  // namespace heli

@@ -62,7 +62,7 @@ class ControllerNode {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       std::lock_guard<std::mutex> lock(mutex_);
       take_setpoints();
-      watch_silence();
+      if (watch_silence()) break;
     }
     estimate_reader_.on_data(nullptr);
     std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
@@ -208,8 +208,10 @@ class ControllerNode {
 
   // Without fresh estimates the controller must not act on stale state: it stops commanding,
   // and the plant's command timeout turns the motors off.
-  void watch_silence() {
-    watch_input_silence(node_.lifecycle, node_.peers, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding");
+  // True once the run is over (and the node is to exit).
+  bool watch_silence() {
+    return watch_input_silence(node_.lifecycle, node_.peers, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding",
+                               options_.stay);
   }
 
   const Config& config_;

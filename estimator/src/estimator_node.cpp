@@ -79,7 +79,7 @@ class EstimatorNode {
     while (!stop_requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       std::lock_guard<std::mutex> lock(mutex_);
-      watch_silence();
+      if (watch_silence()) break;
     }
     measurement_reader_.on_data(nullptr);
     std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
@@ -122,8 +122,10 @@ class EstimatorNode {
 
   // Stale state must not reach the controller: when measurements stop, so do the estimates
   // (the controller then stops commanding and the plant turns the motors off).
-  void watch_silence() {
-    watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates");
+  // True once the run is over (and the node is to exit).
+  bool watch_silence() {
+    return watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates",
+                               options_.stay);
   }
 
   const Config& config_;

@@ -1,6 +1,6 @@
 # CMake toolchain file: bare-metal Cortex-M4F (NXP K64F, QEMU mps2-an386) with Debian's
 # gcc-arm-none-eabi 12.2 + newlib-nano. Flags as verified in /work/shared/TOOLCHAIN.md.
-#   cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=firmware/cmake/arm-none-eabi.cmake
+#   cmake -S firmware -B build-fw -DCMAKE_TOOLCHAIN_FILE=$PWD/firmware/cmake/arm-none-eabi.cmake
 set(CMAKE_SYSTEM_NAME Generic)
 set(CMAKE_SYSTEM_PROCESSOR arm)
 

@@ -45,6 +45,10 @@ class Gateway {
 
   int run() {
     const bool host = options_.mode == proto::Mode::host_control;
+    std::string nodes;
+    for (const std::string& n : options_.wait_for) nodes += (nodes.empty() ? "" : ",") + n;
+    node_.log->info("waiting up to {:g} s for {} and the nodes {} (--wait-for) before arming the board",
+                    options_.startup_timeout, options_.port, nodes.empty() ? "(none)" : nodes);
     const bool ok = wait_until(
         [&] {
           service_serial(0.0);
@@ -54,8 +58,10 @@ class Gateway {
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
-      node_.log->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}", options_.startup_timeout,
-                  options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(), command_reader_.matched());
+      node_.log->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}, nodes waited for "
+                       "(--wait-for {}) ready: {}",
+                       options_.startup_timeout, options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(),
+                       command_reader_.matched(), nodes, node_.peers.all_ready(options_.wait_for) ? "yes" : "no");
       return 1;
     }
     arm();
@@ -230,7 +236,7 @@ class Gateway {
       case proto::MsgId::status:
         if (m.status.state != board_state_ || m.status.fault != board_fault_) {
           const auto level = m.status.state == proto::BoardState::failsafe ? spdlog::level::warn : spdlog::level::info;
-          node_.log->log(level, "board state {} (fault {})", int(m.status.state), int(m.status.fault));
+          node_.log->log(level, "board state {} (fault {})", proto::to_string(m.status.state), proto::to_string(m.status.fault));
         }
         board_state_ = m.status.state;
         board_mode_ = m.status.mode;

@@ -14,6 +14,7 @@
 #include "heli/monitor/discovery.hpp"
 #include "heli/monitor/live_view.hpp"
 #include "heli/monitor/mcap_writer.hpp"
+#include "heli/protocol/protocol.hpp"
 
 namespace heli {
 namespace {
@@ -186,11 +187,11 @@ class MonitorNode {
       ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
     };
     channel<msg::LinkStatus>().observe = [this](const msg::LinkStatus& l) {
-      static const char* const states[] = {"disarmed", "armed", "running", "failsafe"};
       char text[192];
-      std::snprintf(text, sizeof text, "%s, board %s (fault %d), frames ok %u bad %u, gaps %u, reconnects %u",
-                    l.connected() ? "connected" : "DISCONNECTED", l.board_state() < 4 ? states[l.board_state()] : "?",
-                    int(l.board_fault()), l.frames_ok(), l.frames_bad(), l.sequence_gaps(), l.reconnects());
+      std::snprintf(text, sizeof text, "%s, board %s (fault %s), frames ok %u bad %u, gaps %u, reconnects %u",
+                    l.connected() ? "connected" : "DISCONNECTED", proto::to_string(proto::BoardState(l.board_state())),
+                    proto::to_string(proto::Fault(l.board_fault())), l.frames_ok(), l.frames_bad(), l.sequence_gaps(),
+                    l.reconnects());
       link_line_ = text;
     };
     if (options.live) live_ = std::make_unique<LiveView>();

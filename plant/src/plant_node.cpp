@@ -55,7 +55,7 @@ class PlantNode {
     const int samples = int(std::lround(options_.duration / Ts));
     node_.lifecycle.set(NodeStateValue::running, std::string(options_.lockstep ? "lockstep" : "real time") +
                                                 ", " + std::to_string(samples) + " samples of " +
-                                                std::to_string(Ts) + " s, epoch " + std::to_string(epoch_));
+                                                fmt::format("{:g}", Ts) + " s, epoch " + std::to_string(epoch_));
     start_wall_ = wall_seconds();
     MotorSignals applied_over_last = motors_.applied();
     int flown = 0;
@@ -209,11 +209,11 @@ class PlantNode {
       if (r.arm() && !armed_) {
         armed_ = true;
         last_acceptable_at_ = k_;
-        node_.lifecycle.set(NodeStateValue::running, "re-armed at t = " + std::to_string(t) + " s");
-        reply.detail("armed at t = " + std::to_string(t) + " s");
+        node_.lifecycle.set(NodeStateValue::running, fmt::format("re-armed at t = {:.2f} s", t));
+        reply.detail(fmt::format("armed at t = {:.2f} s", t));
       } else if (!r.arm() && armed_) {
-        motors_off("disarmed at t = " + std::to_string(t) + " s");
-        reply.detail("disarmed at t = " + std::to_string(t) + " s");
+        motors_off(fmt::format("disarmed at t = {:.2f} s", t));
+        reply.detail(fmt::format("disarmed at t = {:.2f} s", t));
       } else {
         reply.detail(armed_ ? "already armed" : "already disarmed");
       }

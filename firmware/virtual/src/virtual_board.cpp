@@ -238,7 +238,7 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
       if (!board.hand_command(line)) log->warn("hand: cannot do '{}' (move pitch|yaw DEGREES [SECONDS], release)", line);
     firmware.step(board);
     if (firmware.state() != last_state || firmware.fault() != last_fault)
-      log->info("board state {} (fault {}) at t = {:.2f} s", int(firmware.state()), int(firmware.fault()), t);
+      log->info("board state {} (fault {}) at t = {:.2f} s", proto::to_string(firmware.state()), proto::to_string(firmware.fault()), t);
     last_state = firmware.state();
     last_fault = firmware.fault();
     board.advance(Ts);

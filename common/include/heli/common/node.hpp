@@ -80,7 +80,9 @@ class PeerStates {
 // its view of the other nodes' states.
 struct NodeContext {
   NodeContext(int domain, const std::string& node, fdds::DomainParticipantListener* listener = nullptr)
-      : log(node_logger(node)), dds(domain, node, listener), lifecycle(dds, node, log), peers(dds) {}
+      : log(node_logger(node)), dds(domain, node, listener), lifecycle(dds, node, log), peers(dds) {
+    log->info("DDS domain {} (--domain, or dds.domain of --config; built in 0)", domain);
+  }
   std::shared_ptr<spdlog::logger> log;
   Participant dds;
   NodeLifecycle lifecycle;
@@ -94,11 +96,11 @@ SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, cons
                                    std::uint32_t epoch, std::uint32_t k);
 
 // A running node whose input went silent for longer than `timeout` (wall seconds since
-// `last_input`) leaves running: ready again if the run is over (a node started by hand then
-// serves the next plant, a restarted one say), else failsafe with the reason
-// "no <input> for N ms: <consequence>".
-void watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
-                         const std::string& input, const std::string& consequence);
+// `last_input`) leaves running. If the run is over it is finished and true is returned (the node
+// exits), or, with `stay`, ready again (it serves the next plant, a restarted one say); else it
+// is in failsafe with the reason "no <input> for N ms: <consequence>".
+bool watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
+                         const std::string& input, const std::string& consequence, bool stay);
 
 // Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
 // passes; false on stop or timeout.

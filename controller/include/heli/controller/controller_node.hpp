@@ -11,6 +11,7 @@ struct ControllerNodeOptions {
   bool standby = false;  // a hot standby: commands with a lower ownership strength than a primary,
                          // following the primary's u(k-1), so that its takeover is bumpless
   double startup_timeout = 30;      // s
+  bool stay = false;  // once the run is over, wait for the next plant instead of exiting
 };
 
 int run_controller_node(const Config& config, const ControllerNodeOptions& options);

@@ -7,6 +7,7 @@ namespace heli {
 
 struct EstimatorNodeOptions {
   double startup_timeout = 30;  // s
+  bool stay = false;  // once the run is over, wait for the next plant instead of exiting
 };
 
 int run_estimator_node(const Config& config, const EstimatorNodeOptions& options);

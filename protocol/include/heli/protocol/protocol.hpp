@@ -45,6 +45,16 @@ enum class Fault : std::uint8_t {
   watchdog = 5,         // the board reset from its watchdog
 };
 
+// Names for logs ("board state failsafe (fault link lost)").
+constexpr const char* to_string(BoardState s) {
+  constexpr const char* names[] = {"disarmed", "armed", "running", "failsafe"};
+  return unsigned(s) < 4 ? names[unsigned(s)] : "unknown";
+}
+constexpr const char* to_string(Fault f) {
+  constexpr const char* names[] = {"none", "link lost", "not finite", "solver", "host disarm", "watchdog"};
+  return unsigned(f) < 6 ? names[unsigned(f)] : "unknown";
+}
+
 struct Arm {
   Mode mode;
 };
