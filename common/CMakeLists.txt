@@ -2,6 +2,10 @@
 add_library(heli_step_metrics INTERFACE)
 target_include_directories(heli_step_metrics INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
+# How a node joins DDS (the dds.* keys; header-only, no dependencies: the config fills it).
+add_library(heli_dds_settings INTERFACE)
+target_include_directories(heli_dds_settings INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 # Which samples a node acts on (header-only, no dependencies: the firmware uses it too).
 add_library(heli_freshness INTERFACE)
 target_include_directories(heli_freshness INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -9,4 +13,4 @@ target_include_directories(heli_freshness INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/
 # DDS plumbing shared by every node: entities with the topics' QoS, lifecycle, logging, signals.
 add_library(heli_node src/dds.cpp src/node.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(heli_node PUBLIC heli_msgs spdlog::spdlog Threads::Threads)
+target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlog Threads::Threads)

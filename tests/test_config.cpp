@@ -91,7 +91,11 @@ void expect_same(const Config& a, const Config& b) {
   EXPECT_EQ(a.command_timeout, b.command_timeout);
   EXPECT_EQ(a.estimate_timeout, b.estimate_timeout);
   EXPECT_EQ(a.duration, b.duration);
-  EXPECT_EQ(a.domain, b.domain);
+  EXPECT_EQ(a.dds.domain, b.dds.domain);
+  EXPECT_EQ(a.dds.transport, b.dds.transport);
+  EXPECT_EQ(a.dds.interfaces, b.dds.interfaces);
+  EXPECT_EQ(a.dds.initial_peers, b.dds.initial_peers);
+  EXPECT_EQ(a.dds.discovery_server, b.dds.discovery_server);
 }
 
 #define EXPECT_CONTAINS(text, part) EXPECT_NE(std::string(text).find(part), std::string::npos) << (text)
@@ -140,7 +144,7 @@ TEST(Config, DefaultsAreModelMd) {
   // §6: the paper's derivative filter.
   EXPECT_EQ(c.estimator.kind, EstimatorKind::derivative_filter);
   EXPECT_EQ(c.duration, 60.0);
-  EXPECT_EQ(c.domain, 0);
+  EXPECT_EQ(c.dds.domain, 0);
   EXPECT_NO_THROW(validate(c));
 }
 
@@ -166,7 +170,7 @@ TEST(Config, PartialOverrideChangesOnlyWhatItNames) {
   expected.mpc.Q[0] = 2;
   expected.mpc.Q[1] = 3.5;
   expected.estimator.kind = EstimatorKind::kalman;
-  expected.domain = 7;
+  expected.dds.domain = 7;
   expect_same(c, expected);
 }
 
@@ -370,7 +374,15 @@ INSTANTIATE_TEST_SUITE_P(
         RangeCase{"run: {duration: 1e5}", "run.duration = 100000: must be in (0, 86400] s"},
         RangeCase{"run: {duration: 0.2}", "run.duration = 0.2: must be in [0.5, 86400] s (10 samples of mpc.Ts = 0.05 s"},
         RangeCase{"dds: {domain: 233}", "dds.domain = 233: must be in [0, 232]"},
-        RangeCase{"dds: {domain: -1}", "dds.domain = -1: must be in [0, 232]"}));
+        RangeCase{"dds: {domain: -1}", "dds.domain = -1: must be in [0, 232]"},
+        RangeCase{"dds: {transport: tcp}", "dds.transport = 'tcp': must be one of auto, udp, shm"},
+        RangeCase{"dds: {interfaces: eth0}", "dds.interfaces = 'eth0': must be a list [...] of an IPv4 address"},
+        RangeCase{"dds: {interfaces: [10.0.0.300]}", "dds.interfaces = ['10.0.0.300']: '10.0.0.300' is not an IPv4 address"},
+        RangeCase{"dds: {initial_peers: ['10.0.0.1:70000']}",
+                  "dds.initial_peers = ['10.0.0.1:70000']: '10.0.0.1:70000' is not an IPv4 address, with an optional :PORT"},
+        RangeCase{"dds: {initial_peers: [[10.0.0.1]]}", "dds.initial_peers = [['10.0.0.1']]: must be a list [...] of"},
+        RangeCase{"dds: {discovery_server: 'host:'}", "dds.discovery_server = 'host:': 'host:' is not '' or an IPv4 address"},
+        RangeCase{"dds: {discovery_server: [10.0.0.1]}", "dds.discovery_server = ['10.0.0.1']: must be '' or an IPv4"}));
 
 TEST(ConfigErrors, BoundaryValuesAreAccepted) {
   EXPECT_NO_THROW(parse_config("mpc: {prediction_horizon: 10, control_horizon: 10}", "c.yaml"));
@@ -447,7 +459,8 @@ TEST(Config, DescribeRoundTripsAnEditedConfig) {
       "setpoints: {theta_min: -1.2, theta_max: 1.2}\n"
       "timeouts: {command: 0.5}\n"
       "run: {duration: 123.4}\n"
-      "dds: {domain: 232}\n",
+      "dds: {domain: 232, transport: shm, interfaces: [10.0.0.2, 127.0.0.1], initial_peers: ['10.0.0.1:7412', 10.0.0.3],"
+      " discovery_server: \"10.0.0.1\"}\n",
       "edited.yaml");
   c.plant.params.g = 0.1 + 0.2;  // 0.30000000000000004: only 17 significant digits read back
   validate(c);

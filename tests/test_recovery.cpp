@@ -36,7 +36,7 @@ long first_failsafe(const CsvTable& truth, std::size_t from = 0) {
 class Forger {
  public:
   explicit Forger(int domain)
-      : dds_(domain, "forger"),
+      : dds_(on_domain(domain), "forger"),
         measurements_(dds_.reader<msg::Measurement>(ReaderHistory::latest)),
         forged_measurements_(dds_.writer<msg::Measurement>()),
         forged_commands_(dds_.writer<msg::ActuatorCommand>()) {}

@@ -8,12 +8,12 @@ namespace heli {
 
 int send_arm_request(const Config& config, bool arm, double timeout) {
   auto log = node_logger(arm ? "arm" : "disarm");
-  Participant dds(config.domain, arm ? "arm" : "disarm");
+  Participant dds(config.dds, arm ? "arm" : "disarm");
   Writer<msg::ArmRequest> writer = dds.writer<msg::ArmRequest>();
   Reader<msg::ArmReply> replies = dds.reader<msg::ArmReply>(ReaderHistory::all);
   const double deadline = wall_seconds() + timeout;
   if (!wait_until([&] { return writer.matched() > 0 && replies.matched() > 0; }, timeout)) {
-    log->error("no plant or gateway on domain {} answered within {} s", config.domain, timeout);
+    log->error("no plant or gateway on domain {} answered within {} s", config.dds.domain, timeout);
     return 1;
   }
   msg::ArmRequest request;
@@ -37,7 +37,7 @@ int send_arm_request(const Config& config, bool arm, double timeout) {
       },
       std::max(0.0, deadline - wall_seconds()));
   if (answered == 0) {
-    log->error("no plant or gateway on domain {} answered within {} s", config.domain, timeout);
+    log->error("no plant or gateway on domain {} answered within {} s", config.dds.domain, timeout);
     return 1;
   }
   return accepted > 0 ? 0 : 3;

@@ -40,7 +40,7 @@ void add_common(CLI::App* cmd, CommonOptions& o) {
 
 heli::Config load(const CommonOptions& o) {
   heli::Config c = o.config_path.empty() ? heli::default_config() : heli::load_config(o.config_path);
-  if (o.domain >= 0) c.domain = o.domain;
+  if (o.domain >= 0) c.dds.domain = o.domain;
   return c;
 }
 

@@ -275,7 +275,7 @@ int run_replay(const Config& config, const ReplayOptions& options) {
     return 2;
   }
 
-  Participant dds(config.domain, "replay");
+  Participant dds(config.dds, "replay");
   std::map<std::uint16_t, std::unique_ptr<TopicPublisher>> publishers;  // by channel id; null: skipped
   for (const auto& [id, channel] : file.channels) {
     const McapContents::Schema* schema = file.schema(channel.schema_id);

@@ -22,7 +22,7 @@ msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t 
 }  // namespace
 
 int run_scenario_source(const Config& config, const Scenario& scenario) {
-  NodeContext node(config.domain, "setpoints");
+  NodeContext node(config.dds, "setpoints");
   Writer<msg::SetPoint> writer = node.dds.writer<msg::SetPoint>();
   for (std::size_t i = 0; i < scenario.steps.size(); ++i) {
     const ScenarioStep& s = scenario.steps[i];
@@ -44,14 +44,14 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
     log->error("--at {} rejected: must be a finite time >= 0 s", at);
     return 2;
   }
-  Participant dds(config.domain, "setpoint");
+  Participant dds(config.dds, "setpoint");
   // Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them,
   // naming this set-point's DDS identity. Both topics are durable: the set-point reaches a taker
   // whose reader matches late, and the answer a reader of ours that its writer matched late.
   Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
   if (!wait_until([&] { return answers.matched() > 0; }, 5.0)) {
-    log->error("no controller is listening on domain {} (waited 5 s)", config.domain);
+    log->error("no controller is listening on domain {} (waited 5 s)", config.dds.domain);
     return 1;
   }
   const int controllers = answers.matched();  // a hot standby answers too: every one must accept

@@ -167,10 +167,10 @@ class DomainWatch {
   // lockstep flight runs hundreds of samples a second).
   // `Ts`, `speed`: the sample time and run time per wall time, for the run's clock while no
   // measurement arrives.
-  DomainWatch(int domain, bool board, bool timed_faults, double Ts, double speed)
+  DomainWatch(const DdsSettings& dds, bool board, bool timed_faults, double Ts, double speed)
       : Ts_(Ts),
         speed_(speed),
-        dds_(domain, "sim"),
+        dds_(dds, "sim"),
         states_(dds_.reader<msg::NodeState>(ReaderHistory::all, {0, topics::kHeartbeatLease})),
         measurements_(dds_.reader<msg::Measurement>(ReaderHistory::latest)) {
     states_.on_liveliness([this](const fdds::InstanceHandle_t& writer, Liveliness change) {
@@ -471,7 +471,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   log->info("{} run of {} s ({}), recording to {}", kind, scenario.duration,
             host_loop ? "MPC on the host" : "MPC on the board", dir);
   const double speed = options.rig == Rig::virtual_board ? options.speed : 1.0;
-  DomainWatch watch(config.domain, on_board, !options.faults.empty(), config.mpc.Ts, speed);
+  DomainWatch watch(config.dds, on_board, !options.faults.empty(), config.mpc.Ts, speed);
   // Start-up (each node waits at most 30 s for its peers), the flight at its speed, the end.
   const double time_limit = 60.0 + scenario.duration / speed;
   const double started = wall_seconds();

@@ -3,7 +3,10 @@
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
+#include <fastdds/rtps/attributes/ServerAttributes.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
+#include <fastrtps/utils/IPLocator.h>
 
 #include <algorithm>
 #include <cstdlib>
@@ -18,9 +21,16 @@ eprosima::fastrtps::Duration_t duration(double seconds) {
 }
 
 // The parts of writer and reader QoS that must agree (topics.hpp says why).
+constexpr std::uint32_t kPeerParticipants = 12;
+
 template <class Qos>
-void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options) {
-  qos.data_sharing().off();
+void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options, bool data_sharing) {
+  // Data-sharing delivers through shared memory between processes of one host, where the
+  // transports allow it (Fast DDS falls back to the transport where the QoS does not).
+  if (data_sharing)
+    qos.data_sharing().automatic();
+  else
+    qos.data_sharing().off();
   qos.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
   qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
   qos.liveliness().lease_duration = duration(1.0);
@@ -69,23 +79,58 @@ std::uint32_t socket_buffer_bytes() {
   return std::uint32_t(std::min<std::uint64_t>(max > 0 ? max : 212992, 4u << 20));
 }
 
+// "ADDRESS" or "ADDRESS:PORT" (the config checked the form) as a UDPv4 locator; port 0 when none,
+// which Fast DDS expands to the domain's ports of the first participants of that host.
+eprosima::fastrtps::rtps::Locator_t udp_locator(const std::string& peer) {
+  using eprosima::fastrtps::rtps::IPLocator;
+  eprosima::fastrtps::rtps::Locator_t locator;
+  locator.kind = LOCATOR_KIND_UDPv4;
+  const std::size_t colon = peer.find(':');
+  IPLocator::setIPv4(locator, peer.substr(0, colon));
+  if (colon != std::string::npos) locator.port = std::uint32_t(std::stoul(peer.substr(colon + 1)));
+  return locator;
+}
+
+void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
+  if (settings.transport == DdsTransport::automatic) return;  // the built-ins
+  qos.transport().use_builtin_transports = false;
+  if (settings.transport == DdsTransport::shm) {
+    qos.transport().user_transports.push_back(std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+    return;
+  }
+  auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
+  // A process starved of CPU for a moment (a loaded machine) must not lose datagrams from a
+  // full socket buffer: each loss costs a heartbeat period before the reliable writer resends.
+  udp->receiveBufferSize = socket_buffer_bytes();
+  udp->interfaceWhiteList = settings.interfaces;
+  // An initial peer without a port is tried on the ports of this many participants of its host:
+  // a whole heli system (plant, estimator, controller, set-points, recorder, launcher, monitor).
+  udp->maxInitialPeersRange = kPeerParticipants;
+  qos.transport().user_transports.push_back(udp);
+}
+
+void use_discovery(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
+  auto& builtin = qos.wire_protocol().builtin;
+  for (const std::string& peer : settings.initial_peers) builtin.initialPeersList.push_back(udp_locator(peer));
+  if (settings.discovery_server.empty()) return;
+  // A client of the server `fastdds discovery -i 0 -l ADDRESS -p PORT` (server id 0's GUID).
+  std::string server = settings.discovery_server;
+  if (server.find(':') == std::string::npos) server += ":" + std::to_string(eprosima::fastdds::rtps::DEFAULT_ROS2_SERVER_PORT);
+  builtin.discovery_config.discoveryProtocol = eprosima::fastrtps::rtps::DiscoveryProtocol::CLIENT;
+  if (!eprosima::fastdds::rtps::load_environment_server_info(server, builtin.discovery_config.m_DiscoveryServers))
+    throw std::runtime_error("dds.discovery_server = '" + settings.discovery_server + "': not a server address");
+}
+
 }  // namespace
 
-Participant::Participant(int domain, const std::string& name, fdds::DomainParticipantListener* listener) {
+Participant::Participant(const DdsSettings& settings, const std::string& name, fdds::DomainParticipantListener* listener) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
   fdds::DomainParticipantQos qos = factory->get_default_participant_qos();  // honours XML profiles
   qos.name("heli_" + name);
-  // UDPv4 alone unless an XML profile says otherwise: on these machines loopback UDP beat the
-  // shared-memory transport in the lockstep chain (3600 vs 2200 steps/s), and it is what a
-  // controller on another host needs anyway.
-  if (std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE") == nullptr) {
-    qos.transport().use_builtin_transports = false;
-    auto udp = std::make_shared<eprosima::fastdds::rtps::UDPv4TransportDescriptor>();
-    // A process starved of CPU for a moment (a loaded machine) must not lose datagrams from a
-    // full socket buffer: each loss costs a heartbeat period before the reliable writer resends.
-    udp->receiveBufferSize = socket_buffer_bytes();
-    qos.transport().user_transports.push_back(udp);
-  }
+  if (std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE") == nullptr) use_transports(qos, settings);
+  use_discovery(qos, settings);
+  data_sharing_ = settings.transport != DdsTransport::udp;
+  const int domain = settings.domain;
   participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
@@ -123,7 +168,7 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   // on the loop it is what a lost datagram costs before the writer resends it, so 25 ms there,
   // well inside the 200 ms failsafe window.
   qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.1);
-  common_qos(qos, qos_class, durable);
+  common_qos(qos, qos_class, durable, data_sharing_);
   return qos;
 }
 
@@ -135,7 +180,7 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
   if (history != ReaderHistory::latest && qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
   QosOptions durable = options;
   durable.durable = history == ReaderHistory::record;
-  common_qos(qos, qos_class, durable);
+  common_qos(qos, qos_class, durable, data_sharing_);
   return qos;
 }
 

@@ -4,6 +4,7 @@
 // describe_config() are all driven by those tables: nothing here is written per key.
 #include "heli/config/config.hpp"
 
+#include <arpa/inet.h>
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
@@ -173,8 +174,12 @@ Range zero_or_at_least(double lo) { return {lo, kInf, false, false, false, true}
 // ---------------------------------------------------------------------------------------------
 // Typed access to a field of Config. The kind of a key follows from the C++ type of its field.
 
-enum class Kind { real, integer, boolean, pair, choice };
-using Value = std::array<double, 2>;  // pairs use both; everything else element 0
+enum class Kind { real, integer, boolean, pair, choice, text, text_list };
+// Numbers: pairs use both elements, the other numeric kinds element 0. Texts: `texts`, one
+// element for a text.
+struct Value : std::array<double, 2> {
+  std::vector<std::string> texts;
+};
 
 struct Ref {
   Kind kind;
@@ -184,22 +189,28 @@ struct Ref {
 };
 
 Ref make_ref(double& x) {
-  return {Kind::real, [&x] { return Value{x, 0}; }, [&x](const Value& v) { x = v[0]; }};
+  return {Kind::real, [&x] { return Value{{x, 0}, {}}; }, [&x](const Value& v) { x = v[0]; }};
 }
 Ref make_ref(double (&x)[2]) {
-  return {Kind::pair, [&x] { return Value{x[0], x[1]}; }, [&x](const Value& v) { x[0] = v[0], x[1] = v[1]; }};
+  return {Kind::pair, [&x] { return Value{{x[0], x[1]}, {}}; }, [&x](const Value& v) { x[0] = v[0], x[1] = v[1]; }};
 }
 Ref make_ref(bool& x) {
-  return {Kind::boolean, [&x] { return Value{x ? 1.0 : 0.0, 0}; }, [&x](const Value& v) { x = v[0] != 0; }};
+  return {Kind::boolean, [&x] { return Value{{x ? 1.0 : 0.0, 0}, {}}; }, [&x](const Value& v) { x = v[0] != 0; }};
 }
 template <typename T>
 std::enable_if_t<std::is_integral_v<T>, Ref> make_ref(T& x) {
-  return {Kind::integer, [&x] { return Value{double(x), 0}; }, [&x](const Value& v) { x = T(v[0]); },
+  return {Kind::integer, [&x] { return Value{{double(x), 0}, {}}; }, [&x](const Value& v) { x = T(v[0]); },
           double(std::numeric_limits<T>::min()), double(std::numeric_limits<T>::max())};
+}
+Ref make_ref(std::string& x) {
+  return {Kind::text, [&x] { return Value{{0, 0}, {x}}; }, [&x](const Value& v) { x = v.texts.at(0); }};
+}
+Ref make_ref(std::vector<std::string>& x) {
+  return {Kind::text_list, [&x] { return Value{{0, 0}, x}; }, [&x](const Value& v) { x = v.texts; }};
 }
 template <typename E>
 std::enable_if_t<std::is_enum_v<E>, Ref> make_ref(E& x) {
-  return {Kind::choice, [&x] { return Value{double(int(x)), 0}; }, [&x](const Value& v) { x = E(int(v[0])); }};
+  return {Kind::choice, [&x] { return Value{{double(int(x)), 0}, {}}; }, [&x](const Value& v) { x = E(int(v[0])); }};
 }
 
 // follow<&Config::mpc, &MpcTuning::Ts>(c) is c.mpc.Ts.
@@ -215,6 +226,36 @@ Ref at(Config& c) {
   return make_ref(follow<Ms...>(c));
 }
 
+// What a text key accepts: `text` states it, `accepts` checks one text ("" allowed where the
+// rule says so).
+struct TextRule {
+  std::string text;
+  std::function<bool(const std::string&)> accepts;
+};
+
+// An IPv4 address in dotted form.
+bool is_ipv4(const std::string& s) {
+  in_addr a{};
+  return inet_pton(AF_INET, s.c_str(), &a) == 1;
+}
+// ADDRESS or ADDRESS:PORT, the port in 1..65535.
+bool is_ipv4_and_port(const std::string& s, bool port_required) {
+  const std::size_t colon = s.find(':');
+  if (colon == std::string::npos) return !port_required && is_ipv4(s);
+  const std::string port = s.substr(colon + 1);
+  if (port.empty() || port.size() > 5 || port.find_first_not_of("0123456789") != std::string::npos) return false;
+  const long n = std::stol(port);
+  return is_ipv4(s.substr(0, colon)) && n >= 1 && n <= 65535;
+}
+TextRule optional(TextRule rule) {
+  return {"'' or " + rule.text, [accepts = rule.accepts](const std::string& s) { return s.empty() || accepts(s); }};
+}
+TextRule ipv4_address() { return {"an IPv4 address (192.168.1.20)", is_ipv4}; }
+TextRule ipv4_peer() {
+  return {"an IPv4 address, with an optional :PORT (192.168.1.20 or 192.168.1.20:7412)",
+          [](const std::string& s) { return is_ipv4_and_port(s, false); }};
+}
+
 // ---------------------------------------------------------------------------------------------
 // THE declaration of every key.
 
@@ -226,6 +267,7 @@ struct Param {
   std::function<Ref(Config&)> ref;
   std::vector<std::string> names = {};  // pair: element names; choice: the choices, in enum order
   bool mismatch = false;  // plant.mismatch.*: overrides the model's value for the plant only
+  TextRule text_rule = {};  // text, text_list: what each text must be  // plant.mismatch.*: overrides the model's value for the plant only
 };
 
 struct ModelParam {
@@ -343,7 +385,21 @@ std::vector<Param> build_params() {
        "controller: no estimate for this long -> stop commanding (<= 5 s, as timeouts.command)", at<&C::estimate_timeout>},
       {"run.duration", "s", open_closed(0, kMaxDuration), "run length when no scenario says otherwise; >= 10 samples",
        at<&C::duration>},
-      {"dds.domain", "-", closed(0, 232), "DDS domain id", at<&C::domain>},
+      {"dds.domain", "-", closed(0, 232), "DDS domain id", at<&C::dds, &DdsSettings::domain>},
+      {"dds.transport", "-", any(),
+       "udp: UDPv4 only (across hosts too); shm: shared memory only (one host, data-sharing delivery); "
+       "auto: Fast DDS's built-ins (UDPv4, and shared memory on one host)",
+       at<&C::dds, &DdsSettings::transport>, {"auto", "udp", "shm"}},
+      {"dds.interfaces", "-", any(), "allow-list of the local addresses UDP uses ([] = every interface)",
+       at<&C::dds, &DdsSettings::interfaces>, {}, false, ipv4_address()},
+      {"dds.initial_peers", "-", any(),
+       "hosts discovery also announces to by unicast, for networks without multicast (no port: the "
+       "domain's ports of the first participants of each host)",
+       at<&C::dds, &DdsSettings::initial_peers>, {}, false, ipv4_peer()},
+      {"dds.discovery_server", "-", any(),
+       "ADDRESS[:PORT] (default port 11811) of a Fast DDS discovery server (`fastdds discovery -i 0 -l "
+       "ADDRESS -p PORT`) to discover through instead of multicast; '' = multicast (and initial_peers)",
+       at<&C::dds, &DdsSettings::discovery_server>, {}, false, optional(ipv4_peer())},
   };
   t.insert(t.end(), rest.begin(), rest.end());
   return t;
@@ -392,6 +448,13 @@ bool is_section(const std::string& path) {
 // ---------------------------------------------------------------------------------------------
 // Values of keys, for messages and for describe_config().
 
+// A text as a YAML single-quoted scalar, which reads back to the same text.
+std::string quoted(const std::string& text) {
+  std::string s = "'";
+  for (char ch : text) s += ch == '\'' ? std::string("''") : std::string(1, ch);
+  return s + "'";
+}
+
 std::string format_value(const Param& p, const Ref& r, const Value& v) {
   switch (r.kind) {
     case Kind::real:
@@ -404,6 +467,13 @@ std::string format_value(const Param& p, const Ref& r, const Value& v) {
     case Kind::choice: {
       const int i = int(v[0]);
       return i >= 0 && i < int(p.names.size()) ? p.names[i] : format_real(v[0]);
+    }
+    case Kind::text:
+      return quoted(v.texts.at(0));
+    case Kind::text_list: {
+      std::string s = "[";
+      for (std::size_t i = 0; i < v.texts.size(); ++i) s += (i ? ", " : "") + quoted(v.texts[i]);
+      return s + "]";
     }
   }
   return "?";
@@ -539,6 +609,11 @@ std::string check_range(const Param& p, const Ref& r, const Value& v) {
       for (const auto& n : p.names) s += " " + n;
       return s;
     }
+    case Kind::text:
+    case Kind::text_list:
+      for (const std::string& t : v.texts)
+        if (!p.text_rule.accepts(t)) return head + quoted(t) + " is not " + p.text_rule.text;
+      return "";
     case Kind::real:
     case Kind::integer:
     case Kind::pair:
@@ -626,7 +701,7 @@ std::string map_key(const YAML::Node& key, const std::string& prefix, std::set<s
 
 Value parse_leaf(const Param& p, Kind kind, const YAML::Node& node, double int_min, double int_max) {
   const std::string head = p.key + " = " + shown(node) + ": ";
-  Value v{0, 0};
+  Value v{};
   switch (kind) {
     case Kind::real: {
       const std::string why = to_number(node, v[0]);
@@ -658,10 +733,24 @@ Value parse_leaf(const Param& p, Kind kind, const YAML::Node& node, double int_m
     }
     case Kind::choice: {
       for (std::size_t i = 0; i < p.names.size(); ++i)
-        if (node.IsScalar() && node.Scalar() == p.names[i]) return Value{double(i), 0};
+        if (node.IsScalar() && node.Scalar() == p.names[i]) return Value{{double(i), 0}, {}};
       std::string s = head + "must be one of";
       for (std::size_t i = 0; i < p.names.size(); ++i) s += (i ? ", " : " ") + p.names[i];
       fail(s);
+    }
+    case Kind::text:
+      if (node.IsNull()) return Value{{0, 0}, {""}};
+      if (!node.IsScalar()) fail(head + "must be " + p.text_rule.text);
+      return Value{{0, 0}, {node.Scalar()}};
+    case Kind::text_list: {
+      if (node.IsNull()) return v;
+      const std::string rule = "must be a list [...] of " + p.text_rule.text;
+      if (!node.IsSequence()) fail(head + rule);
+      for (const auto& item : node) {
+        if (!item.IsScalar()) fail(head + rule);
+        v.texts.push_back(item.Scalar());
+      }
+      return v;
     }
   }
   fail(head + "unsupported kind");
@@ -727,6 +816,12 @@ std::string comment_of(const Param& p, const Ref& r) {
       break;
     case Kind::real:
       range = p.range.text();
+      break;
+    case Kind::text:
+      range = p.text_rule.text;
+      break;
+    case Kind::text_list:
+      range = "a list of " + p.text_rule.text;
       break;
   }
   return p.unit + ", " + range + ", " + p.description;
@@ -873,7 +968,7 @@ std::string describe_config(const Config& config) {
       // Same as the model: shown commented out, so that it follows model.* when that is edited.
       const Param* model = find_param("model." + parts.back());
       const Value mv = model->ref(c).get();
-      if (mv == v) line += "# ";
+      if (mv == v && mv.texts == v.texts) line += "# ";
     }
     line += parts.back() + ": " + format_value(p, r, v);
     out << padded(line, kCommentColumn) << "# " << comment_of(p, r) << "\n";

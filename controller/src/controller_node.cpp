@@ -22,7 +22,7 @@ class ControllerNode {
         options_(options),
         estimates_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
         role_(options.standby ? Role::standby : Role::primary),
-        node_(config.domain, options.standby ? "standby" : "controller"),
+        node_(config.dds, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
         command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
@@ -143,7 +143,7 @@ class ControllerNode {
       rival_reported_ = true;
       node_.log->error("another primary controller commands on domain {}: the plant would take the commands of both; "
                        "start the second one with --standby",
-                       config_.domain);
+                       config_.dds.domain);
       node_.lifecycle.set(NodeStateValue::running, "another primary controller on the domain");
     }
   }

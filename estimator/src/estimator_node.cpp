@@ -57,7 +57,7 @@ class EstimatorNode {
         options_(options),
         estimator_(config),
         measurements_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
-        node_(config.domain, "estimator"),
+        node_(config.dds, "estimator"),
         measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
         estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {
   }

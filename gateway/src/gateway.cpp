@@ -29,7 +29,7 @@ class Gateway {
   Gateway(const Config& config, const GatewayOptions& options)
       : config_(config),
         options_(options),
-        node_(config.domain, "gateway"),
+        node_(config.dds, "gateway"),
         measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
         telemetry_writer_(node_.dds.writer<msg::BoardTelemetry>()),
         link_writer_(node_.dds.writer<msg::LinkStatus>()),

@@ -102,7 +102,7 @@ struct FoxgloveBridge::Impl {
   Impl(const Config& config, const BridgeOptions& opts)
       : options(opts),
         log(bridge_logger()),
-        dds(config.domain, "bridge"),
+        dds(config.dds, "bridge"),
         lifecycle(dds, "bridge", log) {
     topics::for_each_data_topic([&](auto topic) {
       topics.push_back(std::make_unique<TypedTopic<typename decltype(topic)::type>>(dds, waiter));
@@ -127,7 +127,7 @@ struct FoxgloveBridge::Impl {
                        {"name", "heli bridge"},
                        {"capabilities", json::array()},
                        {"supportedEncodings", json::array()},
-                       {"metadata", {{"dds_domain", std::to_string(config.domain)}}},
+                       {"metadata", {{"dds_domain", std::to_string(config.dds.domain)}}},
                        {"sessionId", std::to_string(now_ns())}}
                       .dump();
     json channels = json::array();
@@ -376,7 +376,7 @@ int run_foxglove_bridge(const Config& config, const BridgeOptions& options) {
   auto log = bridge_logger();
   log->info("Foxglove WebSocket server on ws://{}:{} (domain {}); in Foxglove: Open connection -> "
             "Foxglove WebSocket",
-            options.bind, bridge.port(), config.domain);
+            options.bind, bridge.port(), config.dds.domain);
   while (!stop_requested()) bridge.wait_and_poll(0.1);
   bridge.stop();
   const BridgeStats s = bridge.stats();

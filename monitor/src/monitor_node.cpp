@@ -170,7 +170,7 @@ class MonitorNode {
       : config_(config),
         options_(options),
         name_(options.record_dir.empty() ? "monitor" : "recorder"),
-        node_(config.domain, name_, &discovery_) {
+        node_(config.dds, name_, &discovery_) {
     if (!csv_dir_of(options.record_dir).empty()) std::filesystem::create_directories(options.record_dir);
     topics::for_each_data_topic([&](auto topic) {
       channels_.push_back(
@@ -287,7 +287,7 @@ class MonitorNode {
       c->counted_at_last_report = c->total;
     }
     LiveSummary summary;
-    summary.domain = config_.domain;
+    summary.domain = config_.dds.domain;
     summary.nodes = node_.peers.describe();
     summary.controller = controller_line();
     summary.estimator = estimator_line_;

@@ -71,7 +71,7 @@ void print_sample(const T& sample, EchoFormat format, bool first) {
 
 template <class T>
 int echo(const Config& config, const EchoOptions& options) {
-  Participant dds(config.domain, "echo");
+  Participant dds(config.dds, "echo");
   Reader<T> reader = dds.reader<T>(ReaderHistory::all);
   Waiter waiter;
   reader.notify(waiter);
@@ -113,7 +113,7 @@ IntervalStats stats_of(const std::deque<double>& intervals) {
 template <class T>
 int hz(const Config& config, const HzOptions& options) {
   DiscoveryTracker discovery;
-  Participant dds(config.domain, "hz", &discovery);
+  Participant dds(config.dds, "hz", &discovery);
   Reader<T> reader = dds.reader<T>(ReaderHistory::all);
   Waiter waiter;
   reader.notify(waiter);
@@ -177,7 +177,7 @@ std::string data_topic_list() {
 
 int run_topics(const Config& config, double wait_s) {
   DiscoveryTracker discovery;
-  Participant dds(config.domain, "topics", &discovery);
+  Participant dds(config.dds, "topics", &discovery);
   wait_until([] { return false; }, wait_s);  // discovery needs its time; Ctrl-C ends the wait
   std::ostringstream out;
   int shown = 0;
@@ -195,7 +195,7 @@ int run_topics(const Config& config, double wait_s) {
   }
   std::cout << out.str();
   if (shown > 0) return 0;
-  std::cerr << "heli topics: no heli topic on domain " << config.domain << " within " << wait_s << " s\n";
+  std::cerr << "heli topics: no heli topic on domain " << config.dds.domain << " within " << wait_s << " s\n";
   return 1;
 }
 

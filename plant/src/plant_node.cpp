@@ -39,7 +39,7 @@ class PlantNode {
         command_(motors_.applied()),
         command_window_(std::uint32_t(std::floor(config.command_timeout / config.mpc.Ts + 1e-9))),
         epoch_(new_epoch()),
-        node_(config.domain, "plant"),
+        node_(config.dds, "plant"),
         measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
         truth_writer_(node_.dds.writer<msg::PlantTruth>()),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),

@@ -197,7 +197,7 @@ fw::FirmwareConfig firmware_config(const Config& config) {
 int run_board_sim(const Config& config, const BoardSimOptions& options) {
   // A real board has no DDS; the virtual one joins the domain only for its heartbeat on
   // heli/node_state, so `heli sim` can tell a frozen board-sim from a quiet link.
-  NodeContext node(config.domain, "board");
+  NodeContext node(config.dds, "board");
   auto& log = node.log;
   fw::Firmware firmware;
   if (!firmware.configure(firmware_config(config))) {

@@ -21,6 +21,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "heli/common/dds_settings.hpp"
 #include "heli/common/topics.hpp"
 
 namespace heli {
@@ -207,7 +208,7 @@ class Participant {
  public:
   // `listener` (optional) gets the discovery callbacks from the very start: set later, it would
   // miss the peers discovered in between.
-  Participant(int domain, const std::string& name, fdds::DomainParticipantListener* listener = nullptr);
+  Participant(const DdsSettings& settings, const std::string& name, fdds::DomainParticipantListener* listener = nullptr);
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -240,6 +241,7 @@ class Participant {
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, fdds::Topic*> topics_;
+  bool data_sharing_ = false;
 };
 
 }  // namespace heli

@@ -79,9 +79,9 @@ class PeerStates {
 // What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
 // its view of the other nodes' states.
 struct NodeContext {
-  NodeContext(int domain, const std::string& node, fdds::DomainParticipantListener* listener = nullptr)
-      : log(node_logger(node)), dds(domain, node, listener), lifecycle(dds, node, log), peers(dds) {
-    log->info("DDS domain {} (--domain, or dds.domain of --config; built in 0)", domain);
+  NodeContext(const DdsSettings& settings, const std::string& node, fdds::DomainParticipantListener* listener = nullptr)
+      : log(node_logger(node)), dds(settings, node, listener), lifecycle(dds, node, log), peers(dds) {
+    log->info("DDS domain {} (--domain, or dds.domain of --config; built in 0)", settings.domain);
   }
   std::shared_ptr<spdlog::logger> log;
   Participant dds;

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "heli/common/dds_settings.hpp"
 #include "heli/controller/incremental_mpc.hpp"
 #include "heli/estimator/estimators.hpp"
 #include "heli/model/nonlinear_model.hpp"
@@ -48,7 +49,7 @@ struct Config {
   double command_timeout = 0.2;   // s, plant: no command for this long -> motors 0
   double estimate_timeout = 0.2;  // s, controller: no estimate for this long -> stop commanding
   double duration = 60.0;         // s, default run length when no scenario says otherwise
-  int domain = 0;                 // DDS domain id
+  DdsSettings dds;
 };
 
 // A config error names the key, the value and the rule it breaks.

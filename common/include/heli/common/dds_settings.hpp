@@ -1,0 +1,33 @@
+// How a node joins DDS: the domain, and which transports and peers it uses (the `dds.*` keys).
+// A plain struct, so the config can fill it without knowing Fast DDS.
+#pragma once
+
+#include <string>
+#include <vector>
+
+namespace heli {
+
+enum class DdsTransport {
+  automatic,  // Fast DDS's built-ins: UDPv4, and shared memory between processes of one host
+  udp,        // UDPv4 only: what a node on another host needs anyway
+  shm,        // shared memory only (one host), with data-sharing delivery where the QoS allows it
+};
+
+struct DdsSettings {
+  int domain = 0;
+  // UDPv4 alone: on these machines loopback UDP beat the shared-memory transport in the
+  // lockstep chain (3600 vs 2200 steps/s).
+  DdsTransport transport = DdsTransport::udp;
+  std::vector<std::string> interfaces;     // IPv4 addresses UDP may use; empty = all
+  std::vector<std::string> initial_peers;  // "ADDRESS" or "ADDRESS:PORT" discovery unicasts to
+  std::string discovery_server;            // "ADDRESS[:PORT]" of a discovery server; "" = multicast
+};
+
+// The defaults on `domain`.
+inline DdsSettings on_domain(int domain) {
+  DdsSettings settings;
+  settings.domain = domain;
+  return settings;
+}
+
+}  // namespace heli
