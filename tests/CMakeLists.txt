@@ -94,3 +94,7 @@ set_tests_properties(mcap_sim_record mcap_replay mcap_recorder_killed mcap_recor
 # heli topics / echo / hz against a real-time run; nodes started by hand end with their run.
 heli_test(test_topic_tools ISOLATED heli_monitor)
 add_dependencies(test_topic_tools heli)
+
+# Tuning (issue 12): preview, pre-filter and heli tune over real runs.
+heli_test(test_tuning ISOLATED heli_monitor)
+add_dependencies(test_tuning heli)

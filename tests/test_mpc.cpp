@@ -8,6 +8,7 @@
 
 #include "heli/common/step_metrics.hpp"
 #include "heli/controller/incremental_mpc.hpp"
+#include "heli/controller/reference.hpp"
 #include "heli/model/nonlinear_model.hpp"
 #include "qp_test_support.hpp"
 
@@ -60,16 +61,23 @@ TEST(Mpc, PredictionEqualsARollOutOfTheIncrementalModel) {
 }
 
 struct Trace {
-  std::vector<double> t, theta, psi;
+  std::vector<double> t, theta, psi, sp_theta, sp_psi;
   double max_du = 0, min_u[2] = {1e9, 1e9}, max_u[2] = {-1e9, -1e9};
   int active_samples = 0;
 };
 
-// Closed loop with ideal state feedback: `advance` moves the plant one sample under u.
+// Closed loop with ideal state feedback: `advance` moves the plant one sample under u. The
+// set-points go through the controller's reference (pre-filter, preview with tuning.preview).
 Trace fly(const MpcTuning& tuning, const std::vector<Setpoint>& schedule, double duration,
-          const std::function<RigState(const RigState&, const Eigen::Vector2d&)>& advance) {
+          const std::function<RigState(const RigState&, const Eigen::Vector2d&)>& advance,
+          const PrefilterSettings& filter = {}) {
   IncrementalMpc<double> mpc;
   EXPECT_TRUE(mpc.configure(paper_model(tuning.Ts), tuning));
+  SetpointSchedule setpoints;
+  for (const auto& s : schedule) setpoints.add({s.t, s.theta, s.psi}, 0, 0);
+  ReferenceTrajectory reference;
+  reference.configure(filter, tuning.Ts, tuning.prediction_horizon, tuning.preview);
+  reference.reset(Eigen::Vector2d::Zero());
   const MotorSignals trim = trim_inputs(RigParameters{});
   Eigen::Vector2d u(trim.pitch, trim.yaw);
   RigState x, x_prev;
@@ -77,17 +85,20 @@ Trace fly(const MpcTuning& tuning, const std::vector<Setpoint>& schedule, double
   const int samples = int(std::lround(duration / tuning.Ts));
   for (int k = 0; k <= samples; ++k) {
     const double t = k * tuning.Ts;
-    Eigen::Vector2d ysp = Eigen::Vector2d::Zero();
-    for (const auto& s : schedule)
-      if (s.t <= t + 1e-9) ysp = {s.theta, s.psi};
+    const Eigen::Vector2d ysp = reference.advance(setpoints, t);
     Eigen::Matrix<double, 6, 1> xi;
     xi << x.theta - x_prev.theta, x.psi - x_prev.psi, x.theta_dot - x_prev.theta_dot,
         x.psi_dot - x_prev.psi_dot, x.theta, x.psi;
-    const auto& step = mpc.step(xi, ysp, u);
+    const auto& step = tuning.preview ? mpc.step(xi, reference.preview(), u) : mpc.step(xi, ysp, u);
     EXPECT_EQ(step.status, QpStatus::optimal) << "t " << t;
     trace.t.push_back(t);
     trace.theta.push_back(x.theta);
     trace.psi.push_back(x.psi);
+    double raw[2] = {0, 0};
+    for (const auto& s : schedule)
+      if (s.t <= t + 1e-9) raw[0] = s.theta, raw[1] = s.psi;
+    trace.sp_theta.push_back(raw[0]);
+    trace.sp_psi.push_back(raw[1]);
     trace.max_du = std::max(trace.max_du, step.du.cwiseAbs().maxCoeff());
     trace.active_samples += (step.active_lower | step.active_upper) != 0;
     u = step.u;
@@ -99,6 +110,14 @@ Trace fly(const MpcTuning& tuning, const std::vector<Setpoint>& schedule, double
     x = advance(x, u);
   }
   return trace;
+}
+
+// Integrated squared error of both outputs against the schedule's set-points, rad^2 s.
+double integrated_squared_error(const Trace& tr, double Ts) {
+  double ise = 0;
+  for (std::size_t i = 0; i < tr.t.size(); ++i)
+    ise += (std::pow(tr.theta[i] - tr.sp_theta[i], 2) + std::pow(tr.psi[i] - tr.sp_psi[i], 2)) * Ts;
+  return ise;
 }
 
 RigState nonlinear_sample(const RigState& x, const Eigen::Vector2d& u) {
@@ -130,16 +149,110 @@ TEST(Mpc, ReproducesTheReferenceFiguresOnTheNonlinearPlant) {
   EXPECT_EQ(tr.active_samples, 0);  // MODEL.md: no constraint is active in this run
 }
 
+RigState linear_sample(const RigState& x, const Eigen::Vector2d& u) {
+  static const LinearModel d = zoh_discretize(continuous_model(RigParameters{}), 0.05);
+  static const MotorSignals trim = trim_inputs(RigParameters{});
+  const Eigen::Vector4d s = d.A * Eigen::Vector4d(x.theta, x.psi, x.theta_dot, x.psi_dot) +
+                            d.B * (u - Eigen::Vector2d(trim.pitch, trim.yaw));
+  return RigState{s(0), s(1), s(2), s(3)};
+}
+
 TEST(Mpc, ZeroSteadyStateErrorOnTheLinearPlant) {
-  const LinearModel d = zoh_discretize(continuous_model(RigParameters{}), 0.05);
-  const MotorSignals trim = trim_inputs(RigParameters{});
-  const Trace tr = fly(MpcTuning{}, {{0, 0.1, -0.2}}, 30, [&](const RigState& x, const Eigen::Vector2d& u) {
-    const Eigen::Vector4d s = d.A * Eigen::Vector4d(x.theta, x.psi, x.theta_dot, x.psi_dot) +
-                              d.B * (u - Eigen::Vector2d(trim.pitch, trim.yaw));
-    return RigState{s(0), s(1), s(2), s(3)};
-  });
+  const Trace tr = fly(MpcTuning{}, {{0, 0.1, -0.2}}, 30, linear_sample);
   EXPECT_LT(std::abs(tr.theta.back() - 0.1), 1e-8);
   EXPECT_LT(std::abs(tr.psi.back() + 0.2), 1e-8);
+}
+
+// How far the output of the step at t0 has gone towards its new set-point at t0 (fraction of
+// the step): without preview the first move on it comes at t0 and shows at t0 + Ts.
+double moved_at_step(const Trace& tr, const Setpoint& from, const Setpoint& to) {
+  const bool pitch = to.theta != from.theta;
+  const auto& y = pitch ? tr.theta : tr.psi;
+  const std::size_t k = std::size_t(std::lround(to.t / 0.05));
+  return (y[k] - (pitch ? from.theta : from.psi)) / (pitch ? to.theta - from.theta : to.psi - from.psi);
+}
+
+// Set-point preview (y_sp(k+1..k+p) in f of eq 22): the rig moves before each step, and
+// tracks the schedule with less integrated squared error than the paper's held y_sp.
+void expect_preview_tracks_better(const std::function<RigState(const RigState&, const Eigen::Vector2d&)>& plant) {
+  MpcTuning previewing;
+  previewing.preview = true;
+  const Trace held = fly(MpcTuning{}, kTwoStep, 60, plant), ahead = fly(previewing, kTwoStep, 60, plant);
+  const double ise_held = integrated_squared_error(held, 0.05), ise_ahead = integrated_squared_error(ahead, 0.05);
+  EXPECT_LT(ise_ahead, 0.8 * ise_held) << "ISE with preview " << ise_ahead << ", without " << ise_held;
+  for (std::size_t i = 1; i < kTwoStep.size(); ++i) {
+    SCOPED_TRACE("step at " + std::to_string(kTwoStep[i].t));
+    EXPECT_GT(moved_at_step(ahead, kTwoStep[i - 1], kTwoStep[i]), 0.05);
+    EXPECT_LT(std::abs(moved_at_step(held, kTwoStep[i - 1], kTwoStep[i])), 0.01);
+  }
+}
+
+TEST(Mpc, PreviewMovesBeforeEachStepAndLowersTheTrackingErrorOnTheLinearPlant) {
+  expect_preview_tracks_better(linear_sample);
+}
+TEST(Mpc, PreviewMovesBeforeEachStepAndLowersTheTrackingErrorOnTheNonlinearPlant) {
+  expect_preview_tracks_better(nonlinear_sample);
+}
+
+// A constant preview is the paper's f: the recursion of form_qp equals F_sp y_sp (eq 22).
+TEST(Mpc, AConstantPreviewFormsThePapersGradient) {
+  IncrementalMpc<double> mpc;
+  MpcTuning t;
+  t.prediction_horizon = 200;
+  t.control_horizon = 10;
+  ASSERT_TRUE(mpc.configure(paper_model(), t));
+  const auto qps = read_qp_file(test::qp_file_path());
+  std::vector<Eigen::Vector2d> preview(200);
+  for (std::size_t i = 0; i < qps.size(); i += 7) {
+    mpc.form_qp(qps[i].xi, qps[i].ysp, qps[i].uprev);
+    const Eigen::VectorXd held = mpc.gradient();
+    std::fill(preview.begin(), preview.end(), qps[i].ysp);
+    mpc.form_qp(qps[i].xi, preview.data(), qps[i].uprev);
+    EXPECT_LT((mpc.gradient() - held).cwiseAbs().maxCoeff(), 1e-9 * (1 + held.cwiseAbs().maxCoeff())) << "qp " << i;
+  }
+}
+
+// The pre-filter (the paper's suggestion): a unit-gain second-order filter per axis, designed
+// from a rise time, whose step has that 10-90 % rise time and, critically damped, no overshoot.
+TEST(Prefilter, DesignedFromARiseTimeHasThatRiseTimeAndNoOvershoot) {
+  PrefilterSettings s;
+  s.rise_time[0] = 2.0;
+  s.natural_frequency[1] = 3.0;
+  s.damping[1] = 0.5;
+  Prefilter f;
+  f.configure(s, 0.01);
+  Prefilter::State z = Prefilter::at_rest(Eigen::Vector2d::Zero());
+  std::vector<double> t, r0, r1;
+  for (int k = 0; k < 3000; ++k) {
+    const Eigen::Vector2d r = f.step(z, Eigen::Vector2d(1, 1));
+    t.push_back((k + 1) * 0.01);
+    r0.push_back(r(0));
+    r1.push_back(r(1));
+  }
+  const StepMetrics m0 = step_metrics({"theta", 0, 30, 0, 1}, t, r0), m1 = step_metrics({"psi", 0, 30, 0, 1}, t, r1);
+  EXPECT_NEAR(m0.rise_time, 2.0, 0.011);
+  EXPECT_LT(m0.overshoot, 1e-9);
+  EXPECT_NEAR(r0.back(), 1.0, 1e-9);
+  // zeta 0.5: the textbook overshoot exp(-pi zeta / sqrt(1 - zeta^2)) = 16.3 %
+  EXPECT_NEAR(m1.overshoot, 16.3, 0.1);
+  EXPECT_NEAR(unit_rise_time(1.0), 3.3579, 1e-3);  // critically damped, wn = 1
+}
+
+TEST(Mpc, ThePrefilterTakesTheOvershootOfTheTwoStepTestBelow2PercentWithARiseUnder4s) {
+  PrefilterSettings filter;
+  filter.rise_time[0] = 3.2;
+  filter.damping[0] = 1.3;
+  const Trace tr = fly(MpcTuning{}, kTwoStep, 60, nonlinear_sample, filter);
+  for (std::size_t i = 1; i < kTwoStep.size(); ++i) {
+    const bool pitch = kTwoStep[i].theta != kTwoStep[i - 1].theta;
+    const double end = i + 1 < kTwoStep.size() ? kTwoStep[i + 1].t : 60;
+    const StepMetrics m = step_metrics({pitch ? "theta" : "psi", kTwoStep[i].t, end, pitch ? kTwoStep[i - 1].theta : kTwoStep[i - 1].psi,
+                                        pitch ? kTwoStep[i].theta : kTwoStep[i].psi},
+                                       tr.t, pitch ? tr.theta : tr.psi);
+    SCOPED_TRACE("step at " + std::to_string(kTwoStep[i].t));
+    EXPECT_LT(m.overshoot, 2.0);
+    EXPECT_LT(m.rise_time, 4.0);
+  }
 }
 
 TEST(Mpc, LargeStepsDriveTheConstraintsAndEveryCommandRespectsThem) {

@@ -5,11 +5,14 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <stdexcept>
 #include <vector>
 
 #include "heli/config/config.hpp"
 #include "heli/controller/incremental_mpc.hpp"
+#include "heli/controller/reference.hpp"
+#include "heli/controller/setpoint_schedule.hpp"
 #include "heli/monitor/csv_table.hpp"
 
 namespace heli {
@@ -21,7 +24,8 @@ constexpr double kKktTolerance = 1e-9;  // relative, as the QP's feasibility tol
 
 // One recorded decision: what the controller computed u(k) from, and what it commanded.
 struct Decision {
-  long k = 0;
+  long k = 0, epoch = 0;
+  double stamp = 0;
   Mpc::IncrementalState xi;
   Mpc::Output ysp;
   Mpc::Input u_prev, u, du;
@@ -36,6 +40,8 @@ std::vector<Decision> read_decisions(const std::string& path) {
     for (std::size_t r = 0; r < out.size(); ++r) set(out[r], column[r]);
   };
   fill("k", [](Decision& d, double v) { d.k = long(v); });
+  fill("epoch", [](Decision& d, double v) { d.epoch = long(v); });
+  fill("stamp", [](Decision& d, double v) { d.stamp = v; });
   fill("qp_status", [](Decision& d, double v) { d.qp_status = int(v); });
   for (int i = 0; i < kIncrementalStates; ++i)
     fill("xi_" + std::to_string(i), [i](Decision& d, double v) { d.xi(i) = v; });
@@ -129,8 +135,49 @@ std::string check_command(const MpcTuning& t, const Decision& d) {
   return "";
 }
 
-std::string check_held(Mpc& mpc, const Decision& d) {
-  const Mpc::Step& step = mpc.step(d.xi, d.ysp, d.u_prev);
+// The set-points a decision was computed from: the recorded y_sp(k), and with preview
+// y_sp(k+1..k+p) rebuilt the controller's way from the schedule it received (setpoint.csv).
+class Previewer {
+ public:
+  Previewer(const Config& config, const std::string& run_dir) : on_(config.mpc.preview) {
+    if (!on_) return;
+    reference_.configure(config.prefilter, config.mpc.Ts, config.mpc.prediction_horizon, true);
+    const CsvTable t = CsvTable::read(run_dir + "/setpoint.csv");
+    for (std::size_t r = 0; r < t.rows(); ++r)
+      entries_.push_back({t.column("stamp")[r], t.column("theta")[r], t.column("psi")[r]});
+  }
+  // "" and the preview ready for d, or why the recorded set-point is not the rebuilt one.
+  std::string prepare(const Decision& d) {
+    if (!on_) return "";
+    if (d.epoch != epoch_ || d.k != k_ + 1) restart(d);  // as the controller resyncs
+    epoch_ = d.epoch;
+    k_ = d.k;
+    const Mpc::Output& r = reference_.advance(schedule_, d.stamp);
+    if ((r - d.ysp).cwiseAbs().maxCoeff() > kKktTolerance)
+      return "the recorded set-point [" + text(d.ysp(0)) + ", " + text(d.ysp(1)) +
+             "] is not the one rebuilt from setpoint.csv [" + text(r(0)) + ", " + text(r(1)) +
+             "] (mpc.preview is on: the schedule must be known before the flight)";
+    return "";
+  }
+  const Mpc::Step& step(Mpc& mpc, const Decision& d) const {
+    return on_ ? mpc.step(d.xi, reference_.preview(), d.u_prev) : mpc.step(d.xi, d.ysp, d.u_prev);
+  }
+
+ private:
+  void restart(const Decision& d) {
+    schedule_ = SetpointSchedule();
+    for (std::size_t i = 0; i < entries_.size(); ++i) schedule_.add(entries_[i], std::uint32_t(i), 0);
+    reference_.reset(d.xi.tail<kOutputs>());
+  }
+  bool on_;
+  ReferenceTrajectory reference_;
+  SetpointSchedule schedule_;
+  std::vector<SetpointSchedule::Entry> entries_;
+  long epoch_ = -1, k_ = -2;
+};
+
+std::string check_held(const Previewer& preview, Mpc& mpc, const Decision& d) {
+  const Mpc::Step& step = preview.step(mpc, d);
   if (int(step.status) != d.qp_status)
     return std::string("recorded as held (QP status ") + std::to_string(d.qp_status) + "), but the rebuilt QP is " +
            to_string(step.status);
@@ -143,8 +190,8 @@ std::string check_held(Mpc& mpc, const Decision& d) {
   return "";
 }
 
-std::string check_optimal(Mpc& mpc, const Eigen::MatrixXd& A, const Decision& d, Summary& s) {
-  const Mpc::Step& step = mpc.step(d.xi, d.ysp, d.u_prev);
+std::string check_optimal(const Previewer& preview, Mpc& mpc, const Eigen::MatrixXd& A, const Decision& d, Summary& s) {
+  const Mpc::Step& step = preview.step(mpc, d);
   if (step.status != QpStatus::optimal)
     return std::string("the QP rebuilt from the recording is ") + to_string(step.status) +
            ", the controller found it optimal";
@@ -206,11 +253,19 @@ int run_check(const std::string& run_dir, const std::string& config_path) {
     return 2;
   }
   const Eigen::MatrixXd A = cumulative_rows(config.mpc.control_horizon);
+  std::optional<Previewer> preview;
+  try {
+    preview.emplace(config, run_dir);
+  } catch (const std::exception& e) {
+    std::cerr << "heli check: " << e.what() << "\n";
+    return 2;
+  }
   Summary s;
   for (const Decision& d : decisions) {
     const bool optimal = d.qp_status == int(QpStatus::optimal);
     std::string why = check_command(config.mpc, d);
-    if (why.empty()) why = optimal ? check_optimal(mpc, A, d, s) : check_held(mpc, d);
+    if (why.empty()) why = preview->prepare(d);
+    if (why.empty()) why = optimal ? check_optimal(*preview, mpc, A, d, s) : check_held(*preview, mpc, d);
     if (!why.empty()) {
       std::cerr << "heli check: " << commands_file << ": k=" << d.k << ": " << why << "\n";
       return 1;

@@ -42,8 +42,13 @@ std::string gnuplot_script(const std::string& dir, const Config& config, bool tr
   for (int i = 0; i < 2; ++i) {
     g << "set ylabel '" << axes[i][1] << " " << axes[i][0] << " [rad]'\nset title '" << axes[i][1] << "'\n"
       << "plot '" << dir << "/report_setpoints.csv' using 'stamp':'" << axes[i][0]
-      << "' with lines dt 2 lw 2 lc rgb '#444444' title 'set-point', '" << outputs
-      << "' using 'stamp':'" << axes[i][0] << "' with lines lw 2 lc rgb '#1f77b4' title '" << what << "'\n";
+      << "' with lines dt 2 lw 2 lc rgb '#444444' title 'set-point', ";
+    // What the MPC tracked, where the pre-filter shapes it: the recorded (filtered) set-point.
+    if (host_commands && natural_frequency(config.prefilter, i) > 0)
+      g << "'" << commands << "' using 'stamp':'setpoint_" << i
+        << "' with lines lw 2 lc rgb '#2ca02c' title 'filtered set-point (tracked)', ";
+    g << "'" << outputs << "' using 'stamp':'" << axes[i][0] << "' with lines lw 2 lc rgb '#1f77b4' title '" << what
+      << "'\n";
   }
   const char* inputs[2][2] = {{"vm_pitch", "Vm_p"}, {"vm_yaw", "Vm_y"}};
   for (int i = 0; i < 2; ++i) {

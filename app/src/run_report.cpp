@@ -203,12 +203,19 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const
   RunSummary s;
   s.samples = outputs.rows();
 
+  // With preview the controller sees a change p samples ahead and moves for it: a step's
+  // window ends there, not at the change, so that it measures this step alone.
+  double lookahead = 0;
+  if (exists("config.yaml")) {
+    const Config config = load_config(dir + "/config.yaml");
+    if (config.mpc.preview) lookahead = config.mpc.prediction_horizon * config.mpc.Ts;
+  }
   std::vector<std::pair<double, double>> theta_sp, psi_sp;
   std::vector<double> changes;
   for (const ScenarioStep& step : scenario.steps) {
     theta_sp.emplace_back(step.t, step.theta);
     psi_sp.emplace_back(step.t, step.psi);
-    changes.push_back(step.t);
+    changes.push_back(step.t - lookahead);
   }
   const auto& t = outputs.column("stamp");
   for (const auto& w : step_windows("theta", theta_sp, changes, scenario.duration))

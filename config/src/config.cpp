@@ -321,6 +321,7 @@ std::vector<Param> build_params() {
   using T = MpcTuning;
   using E = EstimatorConfig;
   const std::vector<std::string> pitch_yaw = {"pitch", "yaw"};
+  const std::vector<std::string> theta_psi = {"theta", "psi"};
   std::vector<Param> t = model_rows("model", [](Config& c) -> RigParameters& { return c.model; }, false);
   const std::vector<Param> plant = {
       {"plant.physics_step", "s", at_least(kMinPhysicsStep),
@@ -359,10 +360,21 @@ std::vector<Param> build_params() {
       {"mpc.u_max", "%", closed(0, 100), "upper motor signal bound; > trim", at<&C::mpc, &T::u_max>, pitch_yaw},
       {"mpc.du_max", "%/sample", open_closed(0, 100), "rate limit |du| per sample", at<&C::mpc, &T::du_max>,
        pitch_yaw},
+      {"mpc.preview", "bool", any(),
+       "set-point preview: track y_sp(k+1..k+p) of the schedule in f of eq (22), not y_sp(k) held",
+       at<&C::mpc, &T::preview>},
       {"mpc.qp.feasibility_tolerance", "-", open_closed(0, 1e-3),
        "QP constraint violation, relative to max(1, |bound|)", at<&C::mpc, &T::qp, &QpSettings::feasibility_tolerance>},
       {"mpc.qp.max_iterations", "-", at_least(1), "QP active-set changes per solve",
        at<&C::mpc, &T::qp, &QpSettings::max_iterations>},
+      {"prefilter.natural_frequency", "rad/s", non_negative(),
+       "wn of the second-order reference filter; 0 = from prefilter.rise_time, or no filter",
+       at<&C::prefilter, &PrefilterSettings::natural_frequency>, theta_psi},
+      {"prefilter.damping", "-", open_closed(0, 10), "zeta of that filter (1: critically damped, no overshoot)",
+       at<&C::prefilter, &PrefilterSettings::damping>, theta_psi},
+      {"prefilter.rise_time", "s", non_negative(),
+       "10-90 % rise time the filter is designed for (sets wn); 0 = wn as given, or no filter",
+       at<&C::prefilter, &PrefilterSettings::rise_time>, theta_psi},
       {"estimator.kind", "-", any(), "rate estimator", at<&C::estimator, &E::kind>, {"derivative_filter", "kalman"}},
       {"estimator.derivative_filter.cutoff_hz", "Hz", positive(), "low-pass before differentiation; < 1/(2 Ts)",
        at<&C::estimator, &E::derivative_filter, &DerivativeFilterSettings::cutoff_hz>},
@@ -425,6 +437,7 @@ const char* section_description(const std::string& section) {
       {"plant.mismatch", "model.* overrides for the plant only; a commented key = same as model"},
       {"mpc", "incremental MPC (MODEL.md 5)"},
       {"mpc.qp", "the QP solver"},
+      {"prefilter", "the paper's suggested set-point pre-filter, per axis (theta, psi), before the MPC"},
       {"estimator", "rate estimation (MODEL.md 6)"},
       {"estimator.derivative_filter", "used when kind = derivative_filter"},
       {"estimator.kalman", "used when kind = kalman"},
@@ -539,6 +552,30 @@ const std::vector<Rule>& rules() {
          if (n >= 1 && std::abs(n * h - ts) <= kMultipleTolerance * ts) return "";
          return kv(c, "mpc.Ts") + ": must be an integer multiple of plant.physics_step (" + format_real(h) +
                 "); Ts/physics_step = " + format_short(ts / h);
+       }},
+      {"per axis, at most one of prefilter.natural_frequency and prefilter.rise_time is > 0",
+       [](const Config& c) -> std::string {
+         for (int a = 0; a < kOutputs; ++a)
+           if (c.prefilter.natural_frequency[a] > 0 && c.prefilter.rise_time[a] > 0)
+             return kv(c, "prefilter.rise_time") + ": " + (a ? "psi" : "theta") +
+                    " must be 0 when prefilter.natural_frequency is set (" +
+                    format_real(c.prefilter.natural_frequency[a]) + " rad/s): give one of them";
+         return "";
+       }},
+      {"the pre-filter's wn (given or designed) below the Nyquist frequency pi/mpc.Ts, its rise time >= 2 mpc.Ts",
+       [](const Config& c) -> std::string {
+         const double nyquist = kHalfPi * 2 / c.mpc.Ts;
+         for (int a = 0; a < kOutputs; ++a) {
+           const char* axis = a ? "psi" : "theta";
+           if (c.prefilter.rise_time[a] > 0 && c.prefilter.rise_time[a] < 2 * c.mpc.Ts)
+             return kv(c, "prefilter.rise_time") + ": " + axis + " must be 0 or >= 2 mpc.Ts (" +
+                    format_real(2 * c.mpc.Ts) + " s)";
+           if (!(natural_frequency(c.prefilter, a) < nyquist))
+             return kv(c, c.prefilter.rise_time[a] > 0 ? "prefilter.rise_time" : "prefilter.natural_frequency") + ": " +
+                    axis + " gives wn = " + format_short(natural_frequency(c.prefilter, a)) +
+                    " rad/s, must be below the Nyquist frequency pi/mpc.Ts (" + format_short(nyquist) + " rad/s)";
+         }
+         return "";
        }},
       {"setpoints.theta_min < setpoints.theta_max",
        [](const Config& c) -> std::string {

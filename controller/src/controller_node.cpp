@@ -7,6 +7,7 @@
 #include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/controller/incremental_mpc.hpp"
+#include "heli/controller/reference.hpp"
 #include "heli/controller/setpoint_intake.hpp"
 
 namespace heli {
@@ -31,6 +32,7 @@ class ControllerNode {
         ack_writer_(node_.dds.writer<msg::SetpointAck>()) {
     if (!mpc_.configure(controller_model(config), config.mpc))
       throw std::runtime_error("the MPC could not be built: H is not positive definite for this tuning");
+    reference_.configure(config.prefilter, config.mpc.Ts, config.mpc.prediction_horizon, config.mpc.preview);
   }
 
   int run() {
@@ -103,9 +105,9 @@ class ControllerNode {
     const auto started = std::chrono::steady_clock::now();
     Mpc::IncrementalState xi;
     xi << state - x_prev_, state.head<kOutputs>();  // x_i(k) = [x(k) - x(k-1); y(k)]
-    const SetpointSchedule::Entry& sp = schedule_.at(e.stamp());
-    const Mpc::Output ysp(sp.theta, sp.psi);
-    const Mpc::Step& step = mpc_.step(xi, ysp, u_prev_);
+    const Mpc::Output& ysp = reference_.advance(schedule_, e.stamp());  // y_sp(k), filtered
+    const Mpc::Step& step =
+        reference_.previewing() ? mpc_.step(xi, reference_.preview(), u_prev_) : mpc_.step(xi, ysp, u_prev_);
     const double solve_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
 
     publish(e, xi, ysp, step, solve_time);
@@ -122,6 +124,7 @@ class ControllerNode {
     const auto v = admit_sample(node_, estimates_, "estimate", "commanding", e.epoch(), e.k());
     if (v == SampleStream::Verdict::resync) {
       x_prev_ = state;
+      reference_.reset(state.head<kOutputs>());
       u_prev_ = Mpc::Input(e.u_applied()[0], e.u_applied()[1]).cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
     }
     return v == SampleStream::Verdict::next || v == SampleStream::Verdict::resync;
@@ -218,6 +221,7 @@ class ControllerNode {
   ControllerNodeOptions options_;
   Mpc mpc_;
   SetpointSchedule schedule_;
+  ReferenceTrajectory reference_;
   Mpc::Input u_prev_ = Mpc::Input::Zero();
   Eigen::Matrix<double, kStates, 1> x_prev_ = Eigen::Matrix<double, kStates, 1>::Zero();
   SampleStream estimates_;

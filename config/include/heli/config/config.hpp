@@ -10,6 +10,7 @@
 
 #include "heli/common/dds_settings.hpp"
 #include "heli/controller/incremental_mpc.hpp"
+#include "heli/controller/reference.hpp"
 #include "heli/estimator/estimators.hpp"
 #include "heli/model/nonlinear_model.hpp"
 #include "heli/model/parameters.hpp"
@@ -44,6 +45,7 @@ struct Config {
   RigParameters model;            // the model the controller and estimator use (MODEL.md §1-2)
   PlantConfig plant;
   MpcTuning mpc;
+  PrefilterSettings prefilter;    // the set-points' reference filter, before the MPC
   EstimatorConfig estimator;
   SetpointLimits setpoints;
   double command_timeout = 0.2;   // s, plant: no command for this long -> motors 0

@@ -5,6 +5,8 @@
 //     minimize 0.5 du'H du + f'du      (eq 20 halved, constant dropped)
 //     H = Theta' Qbar Theta + Rbar                        (eq 21, constant: factored once)
 //     f = Theta' Qbar (Psi x_i - ysp_bar) = F_x x_i + F_sp ysp                          (eq 22)
+//       (with set-point preview, ysp_bar = [y_sp(k+1); ...; y_sp(k+p)] is not one ysp repeated:
+//        f = F_x x_i - sum_j Theta_j' Q y_sp(k+j), formed by a backward recursion over j)
 //     -du_max <= du(k+j|k) <= du_max,   u_min <= u(k-1) + sum_{l<=j} du(k+l|k) <= u_max  (eq 24)
 //
 // Per sample only f and the cumulative-sum bounds are formed; the control law is
@@ -37,6 +39,7 @@ struct MpcTuning {
   double u_min[kInputs] = {0, 0};     // %
   double u_max[kInputs] = {100, 100}; // %
   double du_max[kInputs] = {5, 5};    // % per sample (the rate limit)
+  bool preview = false;               // track y_sp(k+1..k+p) of the schedule, not y_sp(k) held
   QpSettings qp;
 };
 
@@ -119,6 +122,9 @@ class IncrementalMpc {
     for (int j = 0; j < m; ++j)
       for (int l = 0; l <= j; ++l)
         for (int i = 0; i < kInputs; ++i) A(kInputs * j + i, kInputs * l + i) = 1;
+    At_ = model.A.transpose().template cast<Scalar>();
+    Bt_ = model.B.transpose().template cast<Scalar>();
+    CtQ_ = (model.C.transpose() * q.asDiagonal()).template cast<Scalar>();
     H_ = H.template cast<Scalar>();
     Fx_ = Fx.template cast<Scalar>();
     Fsp_ = Fsp.template cast<Scalar>();
@@ -143,6 +149,54 @@ class IncrementalMpc {
   // u(k-1) must lie within [u_min, u_max] (a command or an applied signal always does).
   const Step& step(const IncrementalState& xi, const Output& ysp, const Input& u_prev) {
     form_qp(xi, ysp, u_prev);
+    return solve(u_prev);
+  }
+  // The same with set-point preview: ysp_bar points to the p set-points y_sp(k+1..k+p).
+  const Step& step(const IncrementalState& xi, const Output* ysp_bar, const Input& u_prev) {
+    form_qp(xi, ysp_bar, u_prev);
+    return solve(u_prev);
+  }
+
+  // The QP of the last step, exposed for tests and the QP tool (rebuilt, never copied per step).
+  void form_qp(const IncrementalState& xi, const Output& ysp, const Input& u_prev) {
+    f_.noalias() = Fx_.lazyProduct(xi);
+    f_.noalias() += Fsp_.lazyProduct(ysp);
+    form_row_bounds(u_prev);
+  }
+  // f block l = -sum_{j>l} B_i' (A_i')^(j-1-l) C_i' Q y_sp(k+j) = -B_i' s_(l+1), where
+  // s_j = C_i' Q y_sp(k+j) + A_i' s_(j+1), s_(p+1) = 0: O(p) work and no p-sized matrix.
+  void form_qp(const IncrementalState& xi, const Output* ysp_bar, const Input& u_prev) {
+    const int p = tuning_.prediction_horizon, m = tuning_.control_horizon;
+    f_.noalias() = Fx_.lazyProduct(xi);
+    IncrementalState s = IncrementalState::Zero();
+    for (int j = p; j >= 1; --j) {
+      s = (At_.lazyProduct(s) + CtQ_.lazyProduct(ysp_bar[j - 1])).eval();
+      if (j <= m) f_.template segment<kInputs>(kInputs * (j - 1)).noalias() -= Bt_.lazyProduct(s);
+    }
+    form_row_bounds(u_prev);
+  }
+
+  bool configured() const { return configured_; }
+  const MpcTuning& tuning() const { return tuning_; }
+  const ActuatorLimits<Scalar>& limits() const { return limits_; }
+  const Qp& qp() const { return qp_; }
+  const typename Qp::Matrix& hessian() const { return H_; }
+  const Vector& gradient() const { return f_; }
+  const Vector& lower_rate_bounds() const { return lb_; }
+  const Vector& upper_rate_bounds() const { return ub_; }
+  const typename Qp::RowVector& lower_row_bounds() const { return lbA_; }
+  const typename Qp::RowVector& upper_row_bounds() const { return ubA_; }
+
+ private:
+  void form_row_bounds(const Input& u_prev) {
+    for (int j = 0; j < tuning_.control_horizon; ++j)
+      for (int i = 0; i < kInputs; ++i) {
+        lbA_(kInputs * j + i) = limits_.u_min(i) - u_prev(i);
+        ubA_(kInputs * j + i) = limits_.u_max(i) - u_prev(i);
+      }
+  }
+
+  const Step& solve(const Input& u_prev) {
     const QpStatus status = configured_ ? qp_.solve(f_, lb_, ub_, lbA_, ubA_) : QpStatus::not_configured;
     step_.status = status;
     step_.iterations = qp_.iterations();
@@ -163,36 +217,15 @@ class IncrementalMpc {
     return step_;
   }
 
-  // The QP of the last step, exposed for tests and the QP tool (rebuilt, never copied per step).
-  void form_qp(const IncrementalState& xi, const Output& ysp, const Input& u_prev) {
-    const int m = tuning_.control_horizon;
-    f_.noalias() = Fx_.lazyProduct(xi);
-    f_.noalias() += Fsp_.lazyProduct(ysp);
-    for (int j = 0; j < m; ++j)
-      for (int i = 0; i < kInputs; ++i) {
-        lbA_(kInputs * j + i) = limits_.u_min(i) - u_prev(i);
-        ubA_(kInputs * j + i) = limits_.u_max(i) - u_prev(i);
-      }
-  }
-
-  bool configured() const { return configured_; }
-  const MpcTuning& tuning() const { return tuning_; }
-  const ActuatorLimits<Scalar>& limits() const { return limits_; }
-  const Qp& qp() const { return qp_; }
-  const typename Qp::Matrix& hessian() const { return H_; }
-  const Vector& gradient() const { return f_; }
-  const Vector& lower_rate_bounds() const { return lb_; }
-  const Vector& upper_rate_bounds() const { return ub_; }
-  const typename Qp::RowVector& lower_row_bounds() const { return lbA_; }
-  const typename Qp::RowVector& upper_row_bounds() const { return ubA_; }
-
- private:
   bool configured_ = false;
   MpcTuning tuning_;
   Qp qp_;
   typename Qp::Matrix H_;
   Eigen::Matrix<Scalar, Eigen::Dynamic, kIncrementalStates, 0, kMaxDecisionVariables, kIncrementalStates> Fx_;
   Eigen::Matrix<Scalar, Eigen::Dynamic, kOutputs, 0, kMaxDecisionVariables, kOutputs> Fsp_;
+  Eigen::Matrix<Scalar, kIncrementalStates, kIncrementalStates> At_;  // for the preview recursion
+  Eigen::Matrix<Scalar, kInputs, kIncrementalStates> Bt_;
+  Eigen::Matrix<Scalar, kIncrementalStates, kOutputs> CtQ_;
   Vector f_, lb_, ub_;
   typename Qp::RowVector lbA_, ubA_;
   ActuatorLimits<Scalar> limits_;

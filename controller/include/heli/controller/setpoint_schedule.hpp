@@ -36,6 +36,20 @@ class SetpointSchedule {
     return active_;
   }
 
+  // The set-points in force at t0 + j Ts, j = 1..n, without consuming any (the preview of the
+  // schedule): visit(j, entry). Same tolerance as at(), so y_sp(k+j) previewed at k is what
+  // at() returns at k+j.
+  template <typename Visitor>
+  void for_each_ahead(double t0, double Ts, int n, Visitor&& visit) const {
+    const Entry* in_force = &active_;
+    int next = 0;
+    for (int j = 1; j <= n; ++j) {
+      const double t = t0 + j * Ts;
+      while (next < size_ && entries_[next].stamp <= t + 1e-9) in_force = &entries_[next++];
+      visit(j, *in_force);
+    }
+  }
+
   bool complete() const { return complete_; }
   int pending() const { return size_; }
 
