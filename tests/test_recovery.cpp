@@ -4,8 +4,12 @@
 // restarted plant each resume with no move larger than the rate limit.
 #include <gtest/gtest.h>
 
+#include <signal.h>
+
 #include <atomic>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <thread>
 
 #include "e2e_support.hpp"
@@ -335,6 +339,50 @@ TEST(Recovery, TheLaunchersStandbyTakesOverFromAKilledPrimaryInLockstep) {
   EXPECT_EQ(truth.column("controller").back(), 2.0);
   EXPECT_LT(std::abs(at(truth, "psi", 46.95) - 0.3), 0.005);  // the standby flies the rest of the two-step test
   test::expect_decisions_certified(dir + "/run", config);
+}
+
+// The pid of the running process whose command line holds every one of `words` and not `except`
+// (-1 if none): a node that `heli sim` started.
+pid_t find_process(const std::vector<std::string>& words, const std::string& except) {
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::ifstream in(entry.path() / "cmdline");
+    std::string line((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    for (char& ch : line) ch = ch == '\0' ? ' ' : ch;
+    bool all = line.find(except) == std::string::npos;
+    for (const std::string& w : words) all = all && line.find(w) != std::string::npos;
+    if (all) return pid_t(std::stol(name));
+  }
+  return -1;
+}
+
+TEST(Recovery, TheLaunchersStandbyTakesOverFromAPrimaryThatFreezesByItselfInRealTime) {
+  const std::string dir = test::make_test_dir("sim-standby-frozen");
+  const std::string config = domain_config(dir, 87);
+  const std::string scenario =
+      test::write_file(dir + "/scenario.yaml", "duration: 12\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 0.5, theta: 0.2, psi: 0.1}\n");
+  Process sim({"sim", "--standby", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+  // Not through --fault: the launcher learns of it from the missing heartbeat alone.
+  const std::vector<std::string> primary = {"controller", dir + "/run/config.yaml", "--wait-setpoints"};
+  pid_t pid = -1;
+  for (int i = 0; i < 300 && pid < 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    pid = find_process(primary, "--standby");
+  }
+  ASSERT_GT(pid, 0) << "no primary controller started";
+  std::this_thread::sleep_for(std::chrono::seconds(6));  // start-up, then a few seconds of flight
+  kill(pid, SIGSTOP);
+  ASSERT_TRUE(sim.wait(120));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+  EXPECT_NE(sim.err().find("the controller (pid " + std::to_string(pid) + ") is frozen"), std::string::npos) << sim.err();
+  EXPECT_NE(sim.err().find("the standby controller flies on alone"), std::string::npos) << sim.err();
+  EXPECT_LT(find_process(primary, "--standby"), 0) << "the frozen primary was left behind";
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  EXPECT_EQ(first_failsafe(truth), -1L);
+  expect_no_bump(truth);
+  EXPECT_EQ(truth.column("controller").back(), 2.0);
+  EXPECT_LT(std::abs(truth.column("theta").back() - 0.2), 0.01);
 }
 
 }  // namespace

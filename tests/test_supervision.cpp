@@ -149,6 +149,21 @@ TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {
   EXPECT_GT(commands.column("stamp").back(), 4.0);
 }
 
+// A restarted recorder continues the files of the one it replaces, and the durable writers fill
+// in what was flown while none ran: one row per sample, none twice (exit 17 otherwise).
+TEST(Supervision, ARestartedRecorderLeavesACompleteRecordingWithNoDuplicate) {
+  const std::string dir = test::make_test_dir("fault-recorder-restart");
+  Process sim({"sim", "--realtime", "--config", domain_config(dir, 114), "--scenario", scenario_file(dir, 6), "--record",
+               dir + "/run", "--fault", "recorder:kill@2", "--fault", "recorder:restart@3"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+  EXPECT_NE(sim.err().find("the recorder restarted (pid"), std::string::npos) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  ASSERT_EQ(truth.rows(), 121u);  // 6 s at 50 ms, k = 0..120
+  for (std::size_t i = 0; i < truth.rows(); ++i) ASSERT_EQ(truth.column("k")[i], double(i));
+}
+
 // A restarted plant flies a new epoch from k = 0; the killed one's last sample may have died with
 // it, every other sample of both epochs is in the recording (exit 17 otherwise).
 TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {

@@ -49,6 +49,7 @@ struct Child {
   int status = 0;
   bool killed_by_fault = false;
   std::string stopped_by;  // the --fault that stopped it (until a cont)
+  bool replaced = false;   // the primary controller, dead or frozen, whose standby flies on
 };
 
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
@@ -352,6 +353,22 @@ Child* find(std::vector<Child>& children, const std::string& name) {
   return nullptr;
 }
 
+// A primary controller that died or froze in flight while its hot standby runs: the standby has
+// taken over (it follows the primary's commands and commands alone once they stop), so the
+// flight goes on. A frozen primary is killed first (fenced), so that it cannot resume with stale
+// commands. Before the flight, the plant waits for the primary: that is a failed start.
+bool hand_over_to_standby(std::vector<Child>& children, Child& failed, const DomainWatch& watch) {
+  Child* standby = find(children, "standby");
+  if (failed.name != "controller" || !watch.flying() || standby == nullptr || standby->exited) return false;
+  if (!failed.exited) {
+    kill(failed.pid, SIGKILL);
+    waitpid(failed.pid, &failed.status, 0);
+    failed.exited = true;
+  }
+  failed.replaced = true;
+  return true;
+}
+
 // The loop topics whose recording must be complete (CSV names).
 std::vector<std::string> loop_topics(bool on_board, bool host_loop) {
   if (!on_board) return {"measurement", "state_estimate", "actuator_command", "controller_status", "plant_truth"};
@@ -497,6 +514,11 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       log->warn("the {} is gone (killed by --fault): the run goes on without it", done->name);
       continue;
     }
+    if (done != nullptr && hand_over_to_standby(children, *done, watch)) {
+      log->error("the {} (pid {}) {}: the standby controller flies on alone", done->name, done->pid,
+                 describe_exit(done->status));
+      continue;
+    }
     if (done != nullptr) {
       const int code = done->failure_code;
       log->error("the {} (pid {}) {}{}: stopping the others", done->name, done->pid, describe_exit(done->status),
@@ -504,12 +526,17 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       stop(children, {}, 5.0);
       return code;
     }
-    for (Child& c : children) {
-      if (c.exited || !watch.frozen(c.name)) continue;
-      log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s{}: stopping every node", c.name, c.pid,
-                 topics::kHeartbeatLease, c.stopped_by.empty() ? "" : " (stopped by --fault " + c.stopped_by + ")");
-      stop_after_freeze(children, c);
-      return c.failure_code;
+    Child* frozen = nullptr;
+    for (Child& c : children)
+      if (!c.exited && watch.frozen(c.name)) frozen = &c;
+    if (frozen != nullptr) {
+      const bool replaced = hand_over_to_standby(children, *frozen, watch);
+      log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s{}: {}", frozen->name, frozen->pid,
+                 topics::kHeartbeatLease, frozen->stopped_by.empty() ? "" : " (stopped by --fault " + frozen->stopped_by + ")",
+                 replaced ? "killed it; the standby controller flies on alone" : "stopping every node");
+      if (replaced) continue;
+      stop_after_freeze(children, *frozen);
+      return frozen->failure_code;
     }
     if (wall_seconds() > deadline) {
       log->error("the run did not end within {:.0f} s (flight at t = {:.2f} s): stopping every node", time_limit,
@@ -533,7 +560,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   }
   stop(children, {"recorder"}, 2.0);
   for (const Child& c : children) {
-    if (succeeded(c) || c.killed_by_fault) continue;
+    if (succeeded(c) || c.killed_by_fault || c.replaced) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));
     return c.failure_code;
   }

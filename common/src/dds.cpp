@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cstdlib>
 #include <fstream>
+#include <vector>
 
 namespace heli {
 namespace {
@@ -141,6 +142,16 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
 }
 
 Participant::~Participant() {
+  // Fast DDS 2.9 releases a writer's samples in its destructor without the lock its periodic
+  // heartbeat takes, which can then spin for ever (eProsima/Fast-DDS#4076, fixed in 2.10+; seen
+  // here with the deep durable loop writers). Emptied first, under the lock, nothing is released
+  // unprotected.
+  std::vector<fdds::DataWriter*> writers;
+  publisher_->get_datawriters(writers);
+  for (fdds::DataWriter* w : writers) {
+    std::size_t removed = 0;
+    w->clear_history(&removed);
+  }
   participant_->delete_contained_entities();
   fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
 }

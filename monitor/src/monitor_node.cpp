@@ -2,11 +2,13 @@
 
 #include <algorithm>
 #include <array>
+#include <deque>
 #include <filesystem>
 #include <functional>
 #include <fstream>
 #include <memory>
 #include <sstream>
+#include <unordered_set>
 #include <vector>
 
 #include "heli/common/node.hpp"
@@ -59,6 +61,23 @@ class Channel {
   long deadline_misses = 0;
 };
 
+// As many rows as durable writers can resend to a recorder that restarts: a topic's writers
+// (a primary and a standby controller, a restarted plant) each keep kLoopWriterDepth samples.
+constexpr std::size_t kResentRows = 4 * topics::kLoopWriterDepth;
+
+// The last `n` rows of a CSV file, each with its '\n' (never the header).
+std::unordered_multiset<std::string> last_rows(const std::string& path, std::size_t n) {
+  std::ifstream in(path);
+  std::deque<std::string> rows;
+  std::string line;
+  std::getline(in, line);  // the header
+  while (std::getline(in, line)) {
+    rows.push_back(line + "\n");
+    if (rows.size() > n) rows.pop_front();
+  }
+  return {rows.begin(), rows.end()};
+}
+
 template <class T>
 class TypedChannel : public Channel {
  public:
@@ -106,6 +125,7 @@ class TypedChannel : public Channel {
   void record(const T& sample) {
     if (!csv_.is_open()) {
       const bool continued = append_ && std::filesystem::exists(path_) && std::filesystem::file_size(path_) > 0;
+      if (continued) recorded_ = last_rows(path_, kResentRows);
       csv_.rdbuf()->pubsetbuf(nullptr, 0);  // unbuffered: flush() decides when bytes are written
       csv_.open(path_, continued ? std::ios::app : std::ios::trunc);
       if (!csv_) throw std::runtime_error("cannot write " + path_);
@@ -115,6 +135,11 @@ class TypedChannel : public Channel {
     }
     std::ostringstream row;
     write_csv_row(row, sample);
+    // Durable writers resend what the recorder before this one had already written.
+    if (auto seen = recorded_.find(row.str()); seen != recorded_.end()) {
+      recorded_.erase(seen);
+      return;
+    }
     pending_ += row.str();
   }
 
@@ -144,6 +169,7 @@ class TypedChannel : public Channel {
   std::string path_;
   std::ofstream csv_;
   std::string pending_;
+  std::unordered_multiset<std::string> recorded_;  // rows a restarted recorder found in its file
   std::unique_ptr<McapTopic<T>> mcap_;
   double mcap_start_ = 0;
 };
