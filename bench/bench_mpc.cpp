@@ -1,5 +1,5 @@
 // The whole MPC step (gradient + bounds + solve + control law) on the states of the shared QP
-// file, and the QP solve alone: `build/bench/bench_mpc`.
+// file, and the QP solve alone per set: `build/bench/bench_mpc`.
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
@@ -76,6 +76,40 @@ void BM_MpcStepDistribution(benchmark::State& state) {
   state.counters["max_ns"] = ns.back();
 }
 BENCHMARK(BM_MpcStepDistribution);
+
+// The QP solve alone, each solve timed on its own (steady_clock around solve(), its ~20 ns
+// included), the set's QPs in file order, so each is warm-started from the one before it, as in a
+// run. Counters: median, p99 and max over every solve, in us.
+void qp_solve_distribution(benchmark::State& state, const std::string& name) {
+  using Solver = DualActiveSetQp<double, kMaxDecisionVariables, kMaxDecisionVariables>;
+  struct Problem {
+    Solver::Vector f, lb, ub;
+    Solver::RowVector lbA, ubA;
+  };
+  const auto set = qp_set(name);
+  std::vector<Problem> problems;
+  for (const QpRecord* qp : set) problems.push_back({qp->f, qp->lb, qp->ub, qp->lbA, qp->ubA});
+  Solver solver;
+  solver.configure(set[0]->H, set[0]->A);
+  std::vector<double> us;
+  us.reserve(1 << 20);
+  std::size_t i = 0;
+  for (auto _ : state) {
+    const Problem& p = problems[i++ % problems.size()];
+    const auto t0 = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(solver.solve(p.f, p.lb, p.ub, p.lbA, p.ubA));
+    const auto t1 = std::chrono::steady_clock::now();
+    if (us.size() < us.capacity()) us.push_back(std::chrono::duration<double, std::micro>(t1 - t0).count());
+  }
+  std::sort(us.begin(), us.end());
+  state.counters["median_us"] = us[us.size() / 2];
+  state.counters["p99_us"] = us[std::size_t(0.99 * (us.size() - 1))];
+  state.counters["max_us"] = us.back();
+}
+void BM_QpSolve_ClosedLoop(benchmark::State& s) { qp_solve_distribution(s, "closed_loop"); }
+void BM_QpSolve_Random(benchmark::State& s) { qp_solve_distribution(s, "random"); }
+BENCHMARK(BM_QpSolve_ClosedLoop);
+BENCHMARK(BM_QpSolve_Random);
 
 }  // namespace
 }  // namespace heli
