@@ -1,6 +1,6 @@
 // A dense dual active-set QP solver (Goldfarb & Idnani, Math. Programming 27, 1983) for the
 // condensed MPC problem of eq (24), written for its class: a few tens of unknowns, a constant
-// positive definite H factored once, simple bounds plus two-sided rows of a constant matrix A:
+// positive definite H, simple bounds plus two-sided rows of a constant matrix A:
 //
 //     minimize   0.5 x'Hx + f'x
 //     subject to lb <= x <= ub,   lbA <= A x <= ubA
@@ -9,16 +9,25 @@
 // starting point, reports infeasibility as a status, and every iterate is dual feasible, so a
 // solve ends exactly when the most violated constraint is within `feasibility_tolerance`: the
 // result then satisfies the KKT conditions (stationarity to rounding, multipliers >= 0, primal
-// violation <= tolerance * max(1, |bound|)). Each solve first tries the previous solve's active
-// set (one equality-constrained step per constraint); if that set is not dual feasible it starts
-// cold from the unconstrained minimum.
+// violation <= tolerance * max(1, |bound|)).
 //
-// Fixed maximum sizes, no heap after construction, no exceptions, no I/O: the firmware builds it.
-// Products are coefficient-based (lazyProduct): faster than Eigen's blocked kernels at this size,
-// and they never reach the general matrix product, which references malloc.
+// Everything constant is computed once, in the space of the constraint normals n_i (the unit
+// vectors of the bounds and the rows of A), as DAQP does (Arnström et al., IEEE TAC 2022):
+// w_i = H^-1 n_i and the Gram matrix G_ij = n_i' H^-1 n_j. An iterate is x = x_u + sum_k l_k w_k
+// (x_u = -H^-1 f, the unconstrained minimum, l the multipliers of the active set), so a step
+// needs only G of the active set, factored as L D L' and updated, not recomputed, when a
+// constraint is added or dropped: O(q^2) per step for q active constraints, plus O(n q) for x.
+// When A is a cumulative sum (the MPC's u(k+j) rows), A x is a running sum.
+//
+// A solve returns at once when x_u is feasible (the common case in closed loop); otherwise it
+// tries the previous solve's active set (one factorization and one solve for its multipliers,
+// kept if they are >= 0, which makes it a valid dual-feasible start) and else starts from x_u.
+//
+// Fixed maximum sizes, no heap, no exceptions, no I/O: the firmware builds it.
 #pragma once
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -50,7 +59,8 @@ struct QpSettings {
 template <typename Scalar, int MaxVars, int MaxRows>
 class DualActiveSetQp {
  public:
-  static constexpr int kMaxConstraints = 2 * (MaxVars + MaxRows);  // each side counted once
+  static constexpr int kMaxNormals = MaxVars + MaxRows;
+  static constexpr int kMaxConstraints = 2 * kMaxNormals;  // each side counted once
   using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, MaxVars,
                                MaxVars>;
   using RowMatrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor,
@@ -58,49 +68,33 @@ class DualActiveSetQp {
   using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1, 0, MaxVars, 1>;
   using RowVector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1, 0, MaxRows, 1>;
 
-  // Factors H = L L' and keeps J0 = L^-T. Returns false (and stays not_configured) if H is not
-  // positive definite or a size exceeds the compiled maximum.
+  // Factors H = L L' and forms w_i and G (in double, whatever Scalar is). Returns false (and
+  // stays not_configured) if H is not positive definite or a size exceeds the compiled maximum.
   bool configure(const Matrix& H, const RowMatrix& A, const QpSettings& settings = {}) {
     configured_ = false;
     n_ = int(H.rows());
     rows_ = int(A.rows());
     if (n_ < 1 || n_ > MaxVars || H.cols() != n_ || rows_ > MaxRows || (rows_ > 0 && A.cols() != n_))
       return false;
-    // Cholesky H = L L' and J0 = L^-T by coefficient loops: Eigen's LLT and a triangular solve
-    // with a matrix right-hand side instantiate its level-3 kernels, which reference malloc.
-    Matrix L = Matrix::Zero(n_, n_);
-    for (int j = 0; j < n_; ++j) {
-      Scalar s = H(j, j);
-      for (int k = 0; k < j; ++k) s -= L(j, k) * L(j, k);
-      if (!(s > Scalar(0))) return false;  // not positive definite (or NaN)
-      L(j, j) = std::sqrt(s);
-      for (int i = j + 1; i < n_; ++i) {
-        Scalar t = H(i, j);
-        for (int k = 0; k < j; ++k) t -= L(i, k) * L(j, k);
-        L(i, j) = t / L(j, j);
-      }
-    }
-    H_ = H;
     A_ = A;
-    J0_ = Matrix::Zero(n_, n_);  // J0 = L^-T: row c of J0 is column c of L^-1
-    for (int c = 0; c < n_; ++c) {
-      J0_(c, c) = Scalar(1) / L(c, c);
-      for (int i = c + 1; i < n_; ++i) {
-        Scalar t = 0;
-        for (int k = c; k < i; ++k) t += L(i, k) * J0_(c, k);
-        J0_(c, i) = -t / L(i, i);
+    normals_ = n_ + rows_;
+    double L[MaxVars][MaxVars];
+    if (!cholesky(H, L)) return false;
+    for (int j = 0; j < normals_; ++j) {
+      double w[MaxVars] = {};
+      for (int i = 0; i < n_; ++i) w[i] = normal(j, i);
+      solve_cholesky(L, w);
+      for (int i = 0; i < n_; ++i) W_[j][i] = Scalar(w[i]);
+      for (int i = j; i < normals_; ++i) {  // G_ij = n_i' w_j, mirrored so G is exactly symmetric
+        double g = 0;
+        for (int k = 0; k < n_; ++k) g += normal(i, k) * w[k];
+        G_[i][j] = G_[j][i] = Scalar(g);
       }
     }
-    H_inverse_ = J0_.lazyProduct(J0_.transpose());
+    stride_ = cumulative_stride();
     settings_ = settings;
     for (bool& flag : is_active_) flag = false;
-    J_.resize(n_, n_);
-    R_.resize(n_, n_);
     x_.resize(n_);
-    d_.resize(n_);
-    z_.resize(n_);
-    r_.resize(n_);
-    Ax_.resize(rows_);
     active_count_ = 0;
     previous_count_ = 0;
     configured_ = true;
@@ -114,24 +108,31 @@ class DualActiveSetQp {
     if (!configured_ || f.size() != n_ || lb.size() != n_ || ub.size() != n_ ||
         lbA.size() != rows_ || ubA.size() != rows_)
       return status_ = QpStatus::not_configured;
-    f_ = f;
-    lb_ = lb;
-    ub_ = ub;
-    lbA_ = lbA;
-    ubA_ = ubA;
+    clear_active_set();
     for (int i = 0; i < n_; ++i)
       if (lb(i) > ub(i)) return finish(QpStatus::infeasible);
     for (int i = 0; i < rows_; ++i)
       if (lbA(i) > ubA(i)) return finish(QpStatus::infeasible);
-    load_bounds();
-    if (!warm_start()) cold_start();
+    load_bounds(lb, ub, lbA, ubA);
+    start_unconstrained(f);
+    if (most_violated() < 0) return finish(QpStatus::optimal);
+    warm_start();
     return finish(iterate());
   }
 
   QpStatus status() const { return status_; }
   const Vector& x() const { return x_; }
   int iterations() const { return iterations_; }
-  Scalar objective() const { return Scalar(0.5) * x_.dot(H_.lazyProduct(x_)) + f_.dot(x_); }
+  // 0.5 x'Hx + f'x = 0.5 f'x_u + 0.5 l'G_AA l for x = x_u + W_A l (no product with H needed).
+  Scalar objective() const {
+    Scalar quadratic = 0;
+    for (int k = 0; k < active_count_; ++k) {
+      Scalar row = Scalar(0.5) * lambda_[k] * gram(active_[k], active_[k]);
+      for (int j = 0; j < k; ++j) row += lambda_[j] * gram(active_[k], active_[j]);
+      quadratic += lambda_[k] * row;
+    }
+    return half_f_x_unconstrained_ + quadratic;
+  }
   int variables() const { return n_; }
   int rows() const { return rows_; }
 
@@ -139,211 +140,248 @@ class DualActiveSetQp {
   // i >= n for row i - n of A; side 0 = lower, 1 = upper.
   int active_count() const { return active_count_; }
   int active_constraint(int k) const { return active_[k]; }
-  Scalar multiplier(int k) const { return u_[k]; }
-
-  // Largest violation of stationarity H x + f - sum(u_k n_k), for checking a solution.
-  Scalar stationarity_residual() const {
-    Vector g = H_.lazyProduct(x_) + f_;
-    for (int k = 0; k < active_count_; ++k) {
-      const int c = active_[k];
-      const Scalar sign = (c & 1) ? Scalar(-1) : Scalar(1);
-      const int i = c >> 1;
-      if (i < n_)
-        g(i) -= u_[k] * sign;
-      else
-        g -= u_[k] * sign * A_.row(i - n_).transpose();
-    }
-    return g.cwiseAbs().maxCoeff();
-  }
+  Scalar multiplier(int k) const { return lambda_[k]; }
 
  private:
-  // n_c' x >= b_c is constraint c written as a lower bound; n_c' v for a vector v.
-  Scalar normal_dot(int c, const Vector& v) const {
-    const int i = c >> 1;
-    const Scalar value = i < n_ ? v(i) : A_.row(i - n_).dot(v);
-    return (c & 1) ? -value : value;
-  }
-  Scalar bound_of(int c) const {
-    const int i = c >> 1;
-    if (i < n_) return (c & 1) ? -ub_(i) : lb_(i);
-    return (c & 1) ? -ubA_(i - n_) : lbA_(i - n_);
-  }
-  // Slack n_c' x - b_c; negative means violated.
-  Scalar slack(int c) const {
-    const int i = c >> 1;
-    const Scalar value = i < n_ ? x_(i) : Ax_(i - n_);
-    return ((c & 1) ? -value : value) - bound_[c];
-  }
-  // Bounds in lower form and their tolerances, once per solve.
-  void load_bounds() {
-    for (int c = 0; c < 2 * (n_ + rows_); ++c) {
-      bound_[c] = bound_of(c);
-      tolerance_[c] = Scalar(settings_.feasibility_tolerance) * std::max(Scalar(1), std::abs(bound_[c]));
-    }
-  }
-  void update_row_products() {
-    if (rows_ > 0) Ax_.noalias() = A_.lazyProduct(x_);
-  }
+  // Entry k of the normal n_i of the configured A, in double.
+  double normal(int i, int k) const { return i < n_ ? double(i == k) : double(A_(i - n_, k)); }
 
-  // The unconstrained minimum -H^-1 f with no active constraint. J is reset to J0 lazily: an
-  // unconstrained solve, the common case in closed loop, never touches it.
-  void cold_start() {
-    for (int k = 0; k < active_count_; ++k) is_active_[active_[k]] = false;
-    active_count_ = 0;
-    j_is_reset_ = false;
-    x_.noalias() = -H_inverse_.lazyProduct(f_);
-    update_row_products();
-  }
-
-  // Re-imposes the previous active set as equalities; keeps it only if every multiplier is >= 0,
-  // which makes the point a valid (dual feasible) start for the iteration.
-  bool warm_start() {
-    if (previous_count_ == 0) return false;
-    cold_start();
-    for (int k = 0; k < previous_count_; ++k) {
-      const int c = previous_[k];
-      step_directions(c);
-      const Scalar curvature = normal_dot(c, z_);
-      if (!(std::fabs(curvature) > kDependencyTolerance)) return false;
-      const Scalar t = -slack(c) / curvature;
-      x_ += t * z_;
-      for (int j = 0; j < active_count_; ++j) u_[j] -= t * r_(j);
-      update_row_products();
-      if (!add_constraint(c)) return false;
-      u_[active_count_ - 1] = t;
-      // A negative multiplier rarely turns positive again: give up early, a cold start is cheap.
-      for (int j = 0; j < active_count_; ++j)
-        if (u_[j] < Scalar(0)) return false;
+  // H = L L' by coefficient loops (Eigen's LLT instantiates level-3 kernels that reference
+  // malloc); false if H is not positive definite (or NaN).
+  bool cholesky(const Matrix& H, double (&L)[MaxVars][MaxVars]) const {
+    for (int j = 0; j < n_; ++j) {
+      double s = double(H(j, j));
+      for (int k = 0; k < j; ++k) s -= L[j][k] * L[j][k];
+      if (!(s > 0)) return false;
+      L[j][j] = std::sqrt(s);
+      for (int i = j + 1; i < n_; ++i) {
+        double t = double(H(i, j));
+        for (int k = 0; k < j; ++k) t -= L[i][k] * L[j][k];
+        L[i][j] = t / L[j][j];
+      }
     }
     return true;
   }
-
-  // d = J' n_c; z = J2 d2 (primal step in the null space of the active normals);
-  // r = R^-1 d1 (change of the active multipliers). A bound's normal is +-e_i: d is a row of J.
-  void step_directions(int c) {
-    if (!j_is_reset_) {
-      J_ = J0_;
-      j_is_reset_ = true;
+  // w <- H^-1 w with H = L L'.
+  void solve_cholesky(const double (&L)[MaxVars][MaxVars], double (&w)[MaxVars]) const {
+    for (int i = 0; i < n_; ++i) {
+      for (int k = 0; k < i; ++k) w[i] -= L[i][k] * w[k];
+      w[i] /= L[i][i];
     }
-    const int q = active_count_, i = c >> 1;
-    const Scalar sign = (c & 1) ? Scalar(-1) : Scalar(1);
-    if (i < n_)
-      d_ = sign * J_.row(i).transpose();
-    else
-      d_.noalias() = sign * J_.transpose().lazyProduct(A_.row(i - n_).transpose());
-    z_.noalias() = J_.rightCols(n_ - q).lazyProduct(d_.tail(n_ - q));
-    if (q == 0) return;
-    r_.head(q) = R_.topLeftCorner(q, q).template triangularView<Eigen::Upper>().solve(d_.head(q));
+    for (int i = n_ - 1; i >= 0; --i) {
+      for (int k = i + 1; k < n_; ++k) w[i] -= L[k][i] * w[k];
+      w[i] /= L[i][i];
+    }
+  }
+  // s if row i of A is the sum of x_j over j <= i, j = i mod s (u(k+j) of s inputs), else 0.
+  int cumulative_stride() const {
+    if (rows_ != n_) return 0;
+    int s = 1;
+    while (s < n_ && A_(s, 0) == Scalar(0)) ++s;
+    for (int i = 0; i < rows_; ++i)
+      for (int j = 0; j < n_; ++j)
+        if (A_(i, j) != Scalar(j <= i && (i - j) % s == 0)) return 0;
+    return s;
+  }
+
+  static Scalar sign(int c) { return (c & 1) ? Scalar(-1) : Scalar(1); }
+  // n_c' H^-1 n_d for constraints c and d (a constraint's normal is its n_i with its side's sign).
+  Scalar gram(int c, int d) const {
+    const Scalar g = G_[c >> 1][d >> 1];
+    return ((c ^ d) & 1) ? -g : g;
+  }
+  // Slack n_c' x - b_c; negative means violated.
+  Scalar slack(int c) const {
+    const Scalar value = values_[c >> 1];
+    return ((c & 1) ? -value : value) - bound_[c];
+  }
+  // Bounds in lower form (n_c' x >= b_c) and their tolerances, once per solve.
+  void load_bounds(const Vector& lb, const Vector& ub, const RowVector& lbA, const RowVector& ubA) {
+    for (int i = 0; i < normals_; ++i) {
+      bound_[2 * i] = i < n_ ? lb(i) : lbA(i - n_);
+      bound_[2 * i + 1] = i < n_ ? -ub(i) : -ubA(i - n_);
+    }
+    for (int c = 0; c < 2 * normals_; ++c)
+      tolerance_[c] = Scalar(settings_.feasibility_tolerance) * std::max(Scalar(1), std::abs(bound_[c]));
+  }
+  // values_ = n_i' x for every normal: x itself, then A x (a running sum per input if cumulative).
+  void update_values() {
+    for (int i = 0; i < n_; ++i) values_[i] = x_(i);
+    Scalar* ax = values_ + n_;
+    if (stride_ > 0) {
+      for (int i = 0; i < rows_; ++i) ax[i] = i < stride_ ? x_(i) : ax[i - stride_] + x_(i);
+      return;
+    }
+    for (int i = 0; i < rows_; ++i) ax[i] = A_.row(i).dot(x_);
+  }
+
+  // x = x_u = -H^-1 f (row i of H^-1 is w_i), with no active constraint.
+  void start_unconstrained(const Vector& f) {
+    Scalar half_fx = 0;
+    for (int j = 0; j < n_; ++j) {
+      Scalar s = 0;
+      for (int i = 0; i < n_; ++i) s -= W_[j][i] * f(i);
+      x_(j) = s;
+      half_fx += Scalar(0.5) * f(j) * s;
+    }
+    half_f_x_unconstrained_ = half_fx;
+    update_values();
+  }
+  void clear_active_set() {
+    for (int k = 0; k < active_count_; ++k) is_active_[active_[k]] = false;
+    active_count_ = 0;
+  }
+
+  // The most violated inactive constraint relative to its tolerance, or -1.
+  int most_violated() const {
+    int p = -1;
+    Scalar worst = Scalar(0);
+    for (int c = 0; c < 2 * normals_; ++c) {
+      const Scalar s = slack(c);
+      if (s >= -tolerance_[c] || is_active_[c]) continue;
+      const Scalar scaled = s / tolerance_[c];
+      if (scaled < worst) {
+        worst = scaled;
+        p = c;
+      }
+    }
+    return p;
+  }
+
+  // Re-imposes the previous active set as equalities at x_u: factors its G, solves G l = -s for
+  // the multipliers, and keeps the set only if they are all >= 0 (a dual-feasible start).
+  void warm_start() {
+    for (int k = 0; k < previous_count_; ++k) {
+      const int c = previous_[k];
+      const Scalar curvature = forward_solve(c);
+      if (!independent(c, curvature)) return clear_active_set();
+      append(c, curvature, Scalar(0));
+    }
+    if (active_count_ == 0) return;
+    for (int k = 0; k < active_count_; ++k) {
+      Scalar s = -slack(active_[k]);
+      for (int j = 0; j < k; ++j) s -= L_[k][j] * y_[j];
+      y_[k] = s;
+      z_[k] = s / D_[k];
+    }
+    back_solve();
+    for (int k = 0; k < active_count_; ++k)
+      if (r_[k] < Scalar(0)) return clear_active_set();
+    for (int k = 0; k < active_count_; ++k) {
+      lambda_[k] = r_[k];
+      add_to_x(r_[k], active_[k]);
+    }
+    update_values();
+  }
+
+  // y = L^-1 g and z = D^-1 y for g_k = n_{a_k}' H^-1 n_c (z is c's row of L once added);
+  // returns the curvature of c in the null space of the active normals,
+  // n_c' H^-1 n_c - g' G_AA^-1 g (= 0 when n_c depends on them).
+  Scalar forward_solve(int c) {
+    Scalar curvature = gram(c, c);
+    for (int k = 0; k < active_count_; ++k) {
+      Scalar s = gram(active_[k], c);
+      for (int j = 0; j < k; ++j) s -= L_[k][j] * y_[j];
+      y_[k] = s;
+      z_[k] = s / D_[k];
+      curvature -= s * z_[k];
+    }
+    return curvature;
+  }
+  // r = L'^-1 z: after forward_solve, r = G_AA^-1 g, the change of the active multipliers per
+  // unit multiplier of c.
+  void back_solve() {
+    for (int k = 0; k < active_count_; ++k) r_[k] = z_[k];
+    for (int j = active_count_ - 1; j > 0; --j)
+      for (int k = 0; k < j; ++k) r_[k] -= L_[j][k] * r_[j];
+  }
+  bool independent(int c, Scalar curvature) const {
+    return active_count_ < n_ && curvature > kDependencyTolerance * gram(c, c);
+  }
+  void add_to_x(Scalar t, int c) {
+    const Scalar a = (c & 1) ? -t : t;
+    const Scalar* w = W_[c >> 1];
+    for (int i = 0; i < n_; ++i) x_(i) += a * w[i];
   }
 
   QpStatus iterate() {
     for (;;) {
-      // Step 1: the most violated constraint, relative to its tolerance.
-      int p = -1;
-      Scalar worst = Scalar(0);
-      for (int c = 0; c < 2 * (n_ + rows_); ++c) {
-        const Scalar s = slack(c);
-        if (s >= -tolerance_[c] || is_active_[c]) continue;
-        const Scalar scaled = s / tolerance_[c];
-        if (scaled < worst) {
-          worst = scaled;
-          p = c;
-        }
-      }
+      // Step 1: the most violated constraint p.
+      const int p = most_violated();
       if (p < 0) return QpStatus::optimal;
       Scalar u_plus = 0;
       // Step 2: move until p is satisfied, dropping constraints that block the dual step.
       for (;;) {
         if (++iterations_ > settings_.max_iterations) return QpStatus::iteration_limit;
-        step_directions(p);
+        const Scalar curvature = forward_solve(p);
+        back_solve();
         const int q = active_count_;
         int blocking = -1;
         Scalar t_dual = kInfinity;
         for (int j = 0; j < q; ++j) {
-          if (r_(j) > Scalar(0) && u_[j] / r_(j) < t_dual) {
-            t_dual = u_[j] / r_(j);
+          if (r_[j] > Scalar(0) && lambda_[j] / r_[j] < t_dual) {
+            t_dual = lambda_[j] / r_[j];
             blocking = j;
           }
         }
-        const bool has_primal_step = z_.cwiseAbs().maxCoeff() > kDependencyTolerance;
-        const Scalar t_primal = has_primal_step ? -slack(p) / normal_dot(p, z_) : kInfinity;
+        const bool has_primal_step = independent(p, curvature);
+        const Scalar t_primal = has_primal_step ? -slack(p) / curvature : kInfinity;
         const Scalar t = std::fmin(t_dual, t_primal);
         if (t == kInfinity) return QpStatus::infeasible;
-        for (int j = 0; j < q; ++j) u_[j] -= t * r_(j);
+        for (int j = 0; j < q; ++j) lambda_[j] -= t * r_[j];
         u_plus += t;
-        if (has_primal_step) {
-          x_ += t * z_;
-          update_row_products();
+        if (has_primal_step) {  // x += t (w_p - W_A r)
+          add_to_x(t, p);
+          for (int j = 0; j < q; ++j) add_to_x(-t * r_[j], active_[j]);
+          update_values();
         }
         if (has_primal_step && t == t_primal) {
-          if (!add_constraint(p)) return QpStatus::infeasible;
-          u_[active_count_ - 1] = u_plus;
+          append(p, curvature, u_plus);
           break;
         }
-        drop_constraint(blocking);
+        drop(blocking);
       }
     }
   }
 
-  // Appends constraint c (its d = J'n must be current): Givens rotations zero d below row q,
-  // applied to J's columns, and d's head becomes R's new column.
-  bool add_constraint(int c) {
+  // Appends c to the active set; its row of L is z = D^-1 L^-1 g of forward_solve(c), its pivot
+  // the curvature.
+  void append(int c, Scalar curvature, Scalar multiplier) {
     const int q = active_count_;
-    if (q >= n_) return false;
-    for (int j = n_ - 1; j > q; --j) {
-      Scalar cc, ss;
-      if (!givens(d_(j - 1), d_(j), cc, ss)) continue;
-      for (int k = 0; k < n_; ++k) {
-        const Scalar a = J_(k, j - 1), b = J_(k, j);
-        J_(k, j - 1) = cc * a + ss * b;
-        J_(k, j) = -ss * a + cc * b;
-      }
-    }
-    if (std::fabs(d_(q)) <= kDependencyTolerance) return false;  // n_c depends on the active set
-    R_.col(q).head(q + 1) = d_.head(q + 1);
+    for (int j = 0; j < q; ++j) L_[q][j] = z_[j];
+    D_[q] = curvature;
     active_[q] = c;
+    lambda_[q] = multiplier;
     is_active_[c] = true;
     ++active_count_;
-    return true;
   }
 
-  // Removes the k-th active constraint and re-triangularises R with Givens rotations on its rows
-  // (the same rotations on J's columns keep J' N = [R; 0]).
-  void drop_constraint(int k) {
+  // Removes the k-th active constraint. Deleting row and column k of L D L' leaves the trailing
+  // block as L22 D2 L22' + d_k l l' (l = column k of L below k): a rank-one update of its factors
+  // (Gill, Golub, Murray & Saunders 1974, method C1; stable since d_k > 0), then L is compacted.
+  void drop(int k) {
     const int q = active_count_;
     is_active_[active_[k]] = false;
-    for (int j = k; j < q - 1; ++j) {
-      active_[j] = active_[j + 1];
-      u_[j] = u_[j + 1];
-      R_.col(j).head(q) = R_.col(j + 1).head(q);
+    Scalar alpha = D_[k];
+    for (int j = k + 1; j < q; ++j) {
+      const Scalar p = L_[j][k];
+      const Scalar d = D_[j] + alpha * p * p;
+      const Scalar beta = p * alpha / d;
+      alpha *= D_[j] / d;
+      D_[j] = d;
+      for (int i = j + 1; i < q; ++i) {
+        L_[i][k] -= p * L_[i][j];
+        L_[i][j] += beta * L_[i][k];
+      }
+    }
+    for (int i = k + 1; i < q; ++i) {
+      for (int j = 0; j < k; ++j) L_[i - 1][j] = L_[i][j];
+      for (int j = k + 1; j < i; ++j) L_[i - 1][j - 1] = L_[i][j];
+      D_[i - 1] = D_[i];
+      active_[i - 1] = active_[i];
+      lambda_[i - 1] = lambda_[i];
     }
     --active_count_;
-    for (int j = k; j < q - 1; ++j) {
-      Scalar cc, ss;
-      if (!givens(R_(j, j), R_(j + 1, j), cc, ss)) continue;
-      for (int col = j + 1; col < q - 1; ++col) {
-        const Scalar a = R_(j, col), b = R_(j + 1, col);
-        R_(j, col) = cc * a + ss * b;
-        R_(j + 1, col) = -ss * a + cc * b;
-      }
-      R_(j + 1, j) = 0;
-      for (int row = 0; row < n_; ++row) {
-        const Scalar a = J_(row, j), b = J_(row, j + 1);
-        J_(row, j) = cc * a + ss * b;
-        J_(row, j + 1) = -ss * a + cc * b;
-      }
-    }
-  }
-
-  // Rotation [cc ss; -ss cc] mapping (a, b) to (h, 0); false when b is already zero.
-  static bool givens(Scalar& a, Scalar& b, Scalar& cc, Scalar& ss) {
-    if (b == Scalar(0)) return false;
-    const Scalar h = std::hypot(a, b);
-    cc = a / h;
-    ss = b / h;
-    a = h;
-    b = 0;
-    return true;
   }
 
   QpStatus finish(QpStatus status) {
@@ -357,17 +395,21 @@ class DualActiveSetQp {
   static constexpr Scalar kDependencyTolerance = std::numeric_limits<Scalar>::epsilon() * 100;
 
   bool configured_ = false;
-  int n_ = 0, rows_ = 0;
+  int n_ = 0, rows_ = 0, normals_ = 0;
+  int stride_ = 0;  // of a cumulative-sum A, else 0
   QpSettings settings_;
-  Matrix H_, H_inverse_, J0_, J_, R_;
-  bool j_is_reset_ = false;  // J_ == J0_ (J0 is copied only once a constraint is involved)
-  Scalar bound_[kMaxConstraints] = {}, tolerance_[kMaxConstraints] = {};
   RowMatrix A_;
-  Vector x_, d_, z_, r_, f_, lb_, ub_;
-  RowVector Ax_, lbA_, ubA_;
+  Scalar W_[kMaxNormals][MaxVars] = {};      // row i: w_i = H^-1 n_i
+  Scalar G_[kMaxNormals][kMaxNormals] = {};  // n_i' H^-1 n_j
+  Scalar L_[MaxVars][MaxVars] = {}, D_[MaxVars] = {};  // G_AA = L D L', L unit lower triangular
+  Scalar y_[MaxVars] = {}, z_[MaxVars] = {}, r_[MaxVars] = {};
+  Scalar bound_[kMaxConstraints] = {}, tolerance_[kMaxConstraints] = {};
+  Scalar values_[kMaxNormals] = {};
+  Vector x_;
+  Scalar half_f_x_unconstrained_ = 0;
   bool is_active_[kMaxConstraints] = {};
   int active_[MaxVars] = {};
-  Scalar u_[MaxVars] = {};
+  Scalar lambda_[MaxVars] = {};
   int active_count_ = 0;
   int previous_[MaxVars] = {};
   int previous_count_ = 0;
