@@ -93,6 +93,7 @@ class DualActiveSetQp {
     }
     stride_ = cumulative_stride();
     settings_ = settings;
+    tolerance_ = Scalar(settings.feasibility_tolerance);
     for (bool& flag : is_active_) flag = false;
     x_.resize(n_);
     active_count_ = 0;
@@ -109,15 +110,11 @@ class DualActiveSetQp {
         lbA.size() != rows_ || ubA.size() != rows_)
       return status_ = QpStatus::not_configured;
     clear_active_set();
-    for (int i = 0; i < n_; ++i)
-      if (lb(i) > ub(i)) return finish(QpStatus::infeasible);
-    for (int i = 0; i < rows_; ++i)
-      if (lbA(i) > ubA(i)) return finish(QpStatus::infeasible);
-    load_bounds(lb, ub, lbA, ubA);
+    if (!load_bounds(lb, ub, lbA, ubA)) return finish(QpStatus::infeasible);
     start_unconstrained(f);
-    if (most_violated() < 0) return finish(QpStatus::optimal);
-    warm_start();
-    return finish(iterate());
+    const int p = most_violated();
+    if (p < 0) return finish(QpStatus::optimal);
+    return finish(iterate(warm_start() ? most_violated() : p));
   }
 
   QpStatus status() const { return status_; }
@@ -127,9 +124,11 @@ class DualActiveSetQp {
   Scalar objective() const {
     Scalar quadratic = 0;
     for (int k = 0; k < active_count_; ++k) {
-      Scalar row = Scalar(0.5) * lambda_[k] * gram(active_[k], active_[k]);
-      for (int j = 0; j < k; ++j) row += lambda_[j] * gram(active_[k], active_[j]);
-      quadratic += lambda_[k] * row;
+      const Scalar mu = sign_[k] * lambda_[k];
+      const Scalar* g = G_[index_[k]];
+      Scalar row = Scalar(0.5) * mu * g[index_[k]];
+      for (int j = 0; j < k; ++j) row += sign_[j] * lambda_[j] * g[index_[j]];
+      quadratic += mu * row;
     }
     return half_f_x_unconstrained_ + quadratic;
   }
@@ -184,25 +183,30 @@ class DualActiveSetQp {
     return s;
   }
 
+  // Constraint c is lower_i <= n_i' x (side 0) or n_i' x <= upper_i (side 1), i = c / 2. In the
+  // iteration a constraint's normal is n_i with the sign of its side; G, w and the factors of the
+  // active set are kept unsigned and the signs applied to scalars.
   static Scalar sign(int c) { return (c & 1) ? Scalar(-1) : Scalar(1); }
-  // n_c' H^-1 n_d for constraints c and d (a constraint's normal is its n_i with its side's sign).
-  Scalar gram(int c, int d) const {
-    const Scalar g = G_[c >> 1][d >> 1];
-    return ((c ^ d) & 1) ? -g : g;
-  }
-  // Slack n_c' x - b_c; negative means violated.
+  // Slack of c; negative means violated.
   Scalar slack(int c) const {
-    const Scalar value = values_[c >> 1];
-    return ((c & 1) ? -value : value) - bound_[c];
+    const int i = c >> 1;
+    return (c & 1) ? upper_[i] - values_[i] : values_[i] - lower_[i];
   }
-  // Bounds in lower form (n_c' x >= b_c) and their tolerances, once per solve.
-  void load_bounds(const Vector& lb, const Vector& ub, const RowVector& lbA, const RowVector& ubA) {
-    for (int i = 0; i < normals_; ++i) {
-      bound_[2 * i] = i < n_ ? lb(i) : lbA(i - n_);
-      bound_[2 * i + 1] = i < n_ ? -ub(i) : -ubA(i - n_);
+  Scalar tolerance(Scalar bound) const { return tolerance_ * std::max(Scalar(1), std::abs(bound)); }
+  // Bounds of every normal, x's then A x's; false if some lower bound exceeds its upper one.
+  bool load_bounds(const Vector& lb, const Vector& ub, const RowVector& lbA, const RowVector& ubA) {
+    bool crossed = false;
+    for (int i = 0; i < n_; ++i) {
+      lower_[i] = lb(i);
+      upper_[i] = ub(i);
+      crossed |= lb(i) > ub(i);
     }
-    for (int c = 0; c < 2 * normals_; ++c)
-      tolerance_[c] = Scalar(settings_.feasibility_tolerance) * std::max(Scalar(1), std::abs(bound_[c]));
+    for (int i = 0; i < rows_; ++i) {
+      lower_[n_ + i] = lbA(i);
+      upper_[n_ + i] = ubA(i);
+      crossed |= lbA(i) > ubA(i);
+    }
+    return !crossed;
   }
   // values_ = n_i' x for every normal: x itself, then A x (a running sum per input if cumulative).
   void update_values() {
@@ -232,55 +236,69 @@ class DualActiveSetQp {
     active_count_ = 0;
   }
 
-  // The most violated inactive constraint relative to its tolerance, or -1.
+  // The most violated inactive constraint relative to its tolerance, or -1. A tolerance is formed
+  // only for a bound that is crossed.
   int most_violated() const {
     int p = -1;
     Scalar worst = Scalar(0);
-    for (int c = 0; c < 2 * normals_; ++c) {
-      const Scalar s = slack(c);
-      if (s >= -tolerance_[c] || is_active_[c]) continue;
-      const Scalar scaled = s / tolerance_[c];
-      if (scaled < worst) {
-        worst = scaled;
-        p = c;
-      }
+    for (int i = 0; i < normals_; ++i) {
+      const Scalar v = values_[i];
+      if (v < lower_[i])
+        consider(2 * i, v - lower_[i], lower_[i], p, worst);
+      else if (v > upper_[i])
+        consider(2 * i + 1, upper_[i] - v, upper_[i], p, worst);
     }
     return p;
+  }
+  void consider(int c, Scalar slack, Scalar bound, int& p, Scalar& worst) const {
+    const Scalar t = tolerance(bound);
+    if (slack >= -t || is_active_[c]) return;
+    if (slack / t < worst) {
+      worst = slack / t;
+      p = c;
+    }
   }
 
   // Re-imposes the previous active set as equalities at x_u: factors its G, solves G l = -s for
   // the multipliers, and keeps the set only if they are all >= 0 (a dual-feasible start).
-  void warm_start() {
+  // In unsigned terms, G_u m = -S s for m = S l (S the signs), and x = x_u + sum_k m_k w_k.
+  bool warm_start() {
     for (int k = 0; k < previous_count_; ++k) {
       const int c = previous_[k];
-      const Scalar curvature = forward_solve(c);
-      if (!independent(c, curvature)) return clear_active_set();
+      const Scalar curvature = forward_solve(c >> 1);
+      if (!independent(c >> 1, curvature)) return reject_warm_start();
       append(c, curvature, Scalar(0));
     }
-    if (active_count_ == 0) return;
+    if (active_count_ == 0) return false;
     for (int k = 0; k < active_count_; ++k) {
-      Scalar s = -slack(active_[k]);
+      Scalar s = -sign_[k] * slack(active_[k]);
       for (int j = 0; j < k; ++j) s -= L_[k][j] * y_[j];
       y_[k] = s;
       z_[k] = s / D_[k];
     }
     back_solve();
     for (int k = 0; k < active_count_; ++k)
-      if (r_[k] < Scalar(0)) return clear_active_set();
+      if (sign_[k] * r_[k] < Scalar(0)) return reject_warm_start();
     for (int k = 0; k < active_count_; ++k) {
-      lambda_[k] = r_[k];
-      add_to_x(r_[k], active_[k]);
+      lambda_[k] = sign_[k] * r_[k];
+      add_to_x(r_[k], index_[k]);
     }
     update_values();
+    return true;
+  }
+  bool reject_warm_start() {
+    clear_active_set();
+    return false;
   }
 
-  // y = L^-1 g and z = D^-1 y for g_k = n_{a_k}' H^-1 n_c (z is c's row of L once added);
-  // returns the curvature of c in the null space of the active normals,
-  // n_c' H^-1 n_c - g' G_AA^-1 g (= 0 when n_c depends on them).
-  Scalar forward_solve(int c) {
-    Scalar curvature = gram(c, c);
+  // y = L^-1 g and z = D^-1 y for g_k = n_{a_k}' H^-1 n_i (z is i's row of L once added);
+  // returns the curvature of n_i in the null space of the active normals,
+  // n_i' H^-1 n_i - g' G_AA^-1 g (= 0 when n_i depends on them).
+  Scalar forward_solve(int i) {
+    const Scalar* g = G_[i];
+    Scalar curvature = g[i];
     for (int k = 0; k < active_count_; ++k) {
-      Scalar s = gram(active_[k], c);
+      Scalar s = g[index_[k]];
       for (int j = 0; j < k; ++j) s -= L_[k][j] * y_[j];
       y_[k] = s;
       z_[k] = s / D_[k];
@@ -288,51 +306,53 @@ class DualActiveSetQp {
     }
     return curvature;
   }
-  // r = L'^-1 z: after forward_solve, r = G_AA^-1 g, the change of the active multipliers per
-  // unit multiplier of c.
+  // r = L'^-1 z: after forward_solve, r = G_AA^-1 g, the change of the active (unsigned)
+  // multipliers per unit multiplier of n_i.
   void back_solve() {
     for (int k = 0; k < active_count_; ++k) r_[k] = z_[k];
     for (int j = active_count_ - 1; j > 0; --j)
       for (int k = 0; k < j; ++k) r_[k] -= L_[j][k] * r_[j];
   }
-  bool independent(int c, Scalar curvature) const {
-    return active_count_ < n_ && curvature > kDependencyTolerance * gram(c, c);
+  bool independent(int i, Scalar curvature) const {
+    return active_count_ < n_ && curvature > kDependencyTolerance * G_[i][i];
   }
-  void add_to_x(Scalar t, int c) {
-    const Scalar a = (c & 1) ? -t : t;
-    const Scalar* w = W_[c >> 1];
-    for (int i = 0; i < n_; ++i) x_(i) += a * w[i];
+  void add_to_x(Scalar a, int i) {
+    const Scalar* w = W_[i];
+    for (int j = 0; j < n_; ++j) x_(j) += a * w[j];
   }
 
-  QpStatus iterate() {
-    for (;;) {
-      // Step 1: the most violated constraint p.
-      const int p = most_violated();
-      if (p < 0) return QpStatus::optimal;
+  // From the most violated constraint p (-1: optimal).
+  QpStatus iterate(int p) {
+    for (; p >= 0; p = most_violated()) {
+      const int i = p >> 1;
+      const Scalar sp = sign(p);
       Scalar u_plus = 0;
-      // Step 2: move until p is satisfied, dropping constraints that block the dual step.
+      // Move until p is satisfied, dropping constraints that block the dual step. With signs, the
+      // active multipliers change by -t s_p s_k r_k for a step t of p's.
       for (;;) {
         if (++iterations_ > settings_.max_iterations) return QpStatus::iteration_limit;
-        const Scalar curvature = forward_solve(p);
+        const Scalar curvature = forward_solve(i);
         back_solve();
         const int q = active_count_;
         int blocking = -1;
         Scalar t_dual = kInfinity;
-        for (int j = 0; j < q; ++j) {
-          if (r_[j] > Scalar(0) && lambda_[j] / r_[j] < t_dual) {
-            t_dual = lambda_[j] / r_[j];
-            blocking = j;
+        for (int k = 0; k < q; ++k) {
+          const Scalar rate = sp * sign_[k] * r_[k];
+          if (rate > Scalar(0) && lambda_[k] / rate < t_dual) {
+            t_dual = lambda_[k] / rate;
+            blocking = k;
           }
         }
-        const bool has_primal_step = independent(p, curvature);
+        const bool has_primal_step = independent(i, curvature);
         const Scalar t_primal = has_primal_step ? -slack(p) / curvature : kInfinity;
         const Scalar t = std::fmin(t_dual, t_primal);
         if (t == kInfinity) return QpStatus::infeasible;
-        for (int j = 0; j < q; ++j) lambda_[j] -= t * r_[j];
+        for (int k = 0; k < q; ++k) lambda_[k] -= t * sp * sign_[k] * r_[k];
         u_plus += t;
-        if (has_primal_step) {  // x += t (w_p - W_A r)
-          add_to_x(t, p);
-          for (int j = 0; j < q; ++j) add_to_x(-t * r_[j], active_[j]);
+        if (has_primal_step) {  // x += t s_p (w_i - W_A r)
+          const Scalar a = t * sp;
+          add_to_x(a, i);
+          for (int k = 0; k < q; ++k) add_to_x(-a * r_[k], index_[k]);
           update_values();
         }
         if (has_primal_step && t == t_primal) {
@@ -342,6 +362,7 @@ class DualActiveSetQp {
         drop(blocking);
       }
     }
+    return QpStatus::optimal;
   }
 
   // Appends c to the active set; its row of L is z = D^-1 L^-1 g of forward_solve(c), its pivot
@@ -351,6 +372,8 @@ class DualActiveSetQp {
     for (int j = 0; j < q; ++j) L_[q][j] = z_[j];
     D_[q] = curvature;
     active_[q] = c;
+    index_[q] = c >> 1;
+    sign_[q] = sign(c);
     lambda_[q] = multiplier;
     is_active_[c] = true;
     ++active_count_;
@@ -379,6 +402,8 @@ class DualActiveSetQp {
       for (int j = k + 1; j < i; ++j) L_[i - 1][j - 1] = L_[i][j];
       D_[i - 1] = D_[i];
       active_[i - 1] = active_[i];
+      index_[i - 1] = index_[i];
+      sign_[i - 1] = sign_[i];
       lambda_[i - 1] = lambda_[i];
     }
     --active_count_;
@@ -401,15 +426,15 @@ class DualActiveSetQp {
   RowMatrix A_;
   Scalar W_[kMaxNormals][MaxVars] = {};      // row i: w_i = H^-1 n_i
   Scalar G_[kMaxNormals][kMaxNormals] = {};  // n_i' H^-1 n_j
-  Scalar L_[MaxVars][MaxVars] = {}, D_[MaxVars] = {};  // G_AA = L D L', L unit lower triangular
+  Scalar L_[MaxVars][MaxVars] = {}, D_[MaxVars] = {};  // unsigned G_AA = L D L', L unit lower
   Scalar y_[MaxVars] = {}, z_[MaxVars] = {}, r_[MaxVars] = {};
-  Scalar bound_[kMaxConstraints] = {}, tolerance_[kMaxConstraints] = {};
-  Scalar values_[kMaxNormals] = {};
+  Scalar tolerance_ = 0;
+  Scalar lower_[kMaxNormals] = {}, upper_[kMaxNormals] = {}, values_[kMaxNormals] = {};
   Vector x_;
   Scalar half_f_x_unconstrained_ = 0;
   bool is_active_[kMaxConstraints] = {};
-  int active_[MaxVars] = {};
-  Scalar lambda_[MaxVars] = {};
+  int active_[MaxVars] = {}, index_[MaxVars] = {};  // constraint, its normal
+  Scalar sign_[MaxVars] = {}, lambda_[MaxVars] = {};
   int active_count_ = 0;
   int previous_[MaxVars] = {};
   int previous_count_ = 0;
