@@ -23,7 +23,7 @@ set(HELI_RAM_BUDGET 65536 CACHE STRING "K64F RAM budget in bytes: data + bss + s
 # compile time); the gateway's --baud must match. See README.md for the rate each tick needs.
 set(HELI_BAUD 115200 CACHE STRING "K64F UART0 baud rate")
 # Goal of the bench (informational; the bench fails only on a non-optimal step).
-set(HELI_STEP_INSTRUCTION_GOAL 50000)
+set(HELI_STEP_INSTRUCTION_GOAL 20000)
 
 get_filename_component(HELI_ROOT "${CMAKE_CURRENT_SOURCE_DIR}/.." ABSOLUTE)
 set(HELI_FIRMWARE_CORE_SOURCE "${CMAKE_CURRENT_SOURCE_DIR}/core/src/firmware.cpp" CACHE FILEPATH "")

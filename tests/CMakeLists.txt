@@ -59,7 +59,13 @@ add_dependencies(test_supervision heli)
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
 add_test(NAME firmware_cross_build
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/firmware_cross_build.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/firmware)
-set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200)
+set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir)
+
+# scripts/bench.sh (the README's table of speed figures) on this build tree: every row is printed;
+# no time is asserted (benchmarks measure, tests do not).
+add_test(NAME bench_script COMMAND ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
+set_tests_properties(bench_script PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir
+  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench")
 
 # The live terminal view under tmux (send-keys / capture-pane).
 add_test(NAME monitor_live_view_under_tmux COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)

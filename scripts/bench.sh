@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# heli's speed figures in one table, from one Release build and one run on this machine:
+#   ./scripts/bench.sh [--build-dir DIR]      (default ./build; the firmware in DIR/firmware)
+# Each figure is one section below: a function that builds what it needs and prints its table
+# rows. Add a figure by adding a section and its name to SECTIONS. These are measurements, not
+# tests: nothing here fails on a slow machine (a benchmark that does not run does fail).
+set -euo pipefail
+root="$(cd "$(dirname "$0")/.." && pwd)"
+build="$root/build"
+while [ $# -gt 0 ]; do
+  case "$1" in
+    --build-dir) build="$(realpath -m "$2")"; shift 2 ;;
+    -h|--help) sed -n 2,6p "$0"; exit 0 ;;
+    *) echo "bench.sh: unknown option '$1' (see --help)" >&2; exit 2 ;;
+  esac
+done
+log="$build/bench.log"
+mkdir -p "$build"
+: > "$log"
+run() { "$@" >> "$log" 2>&1 || { echo "bench.sh: '$*' failed, see $log" >&2; tail -20 "$log" >&2; exit 1; }; }
+
+# --- QP solve per set: bench/bench_mpc (Google Benchmark), each solve timed in file order -------
+section_qp() {
+  run cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release
+  run cmake --build "$build" -j"$(nproc)" --target bench_mpc
+  local json="$build/bench_qp.json"
+  run "$build/bench/bench_mpc" --benchmark_filter='BM_QpSolve_' --benchmark_out="$json" \
+      --benchmark_out_format=json
+  for set in ClosedLoop Random; do
+    awk -v name="BM_QpSolve_$set" -v set="$set" '
+      /"name":/ { inside = index($0, "\"" name "\"") > 0 }
+      inside && /"median_us":/ { gsub(/[,"]/, ""); median = $2 }
+      inside && /"p99_us":/ { gsub(/[,"]/, ""); p99 = $2 }
+      END { printf "| QP solve, %s set (host, double) | %.2f | %.2f | | us |\n",
+                   set == "Random" ? "random" : "closed-loop", median, p99 }' "$json"
+  done
+}
+
+# --- One MPC step on the Cortex-M4: QEMU mps2-an386 instruction counts (firmware/qemu) ---------
+section_m4() {
+  run cmake -S "$root/firmware" -B "$build/firmware" \
+      -DCMAKE_TOOLCHAIN_FILE="$root/firmware/cmake/arm-none-eabi.cmake"
+  run cmake --build "$build/firmware" -j"$(nproc)" --target heli_qemu_bench
+  local out="$build/bench_m4.txt"
+  run cmake --build "$build/firmware" --target qemu_bench
+  sed -n '/^heli_qemu_bench/,/RESULT/p' "$log" > "$out"
+  grep -q "RESULT: PASS" "$out" || { echo "bench.sh: the QEMU bench failed, see $log" >&2; exit 1; }
+  awk '
+    /^(closed_loop|random): / {
+      split($0, f, /[ =]/)
+      for (i = 1; i in f; ++i) { if (f[i] == "median") m = f[i + 1]; if (f[i] == "worst") w = f[i + 1] }
+      printf "| MPC step on the Cortex-M4 (float), %s set | %d | | %d | instructions |\n",
+             $1 == "random:" ? "random" : "closed-loop", m, w
+    }
+    /^stack used: / { printf "| Cortex-M4 stack used by the bench (of %d) | %d | | | bytes |\n", $5, $3 }' "$out"
+}
+
+SECTIONS="qp m4"
+
+cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
+commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"
+echo "heli $commit, $(date -u '+%Y-%m-%d %H:%M UTC'), $cpu ($(nproc) cores), $(uname -sr)"
+echo
+echo "| figure | median | p99 | max / worst | unit |"
+echo "|---|---|---|---|---|"
+for s in $SECTIONS; do "section_$s"; done
