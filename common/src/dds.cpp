@@ -33,9 +33,6 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options,
   else
     qos.data_sharing().off();
   qos.reliability().kind = fdds::RELIABLE_RELIABILITY_QOS;
-  qos.liveliness().kind = fdds::AUTOMATIC_LIVELINESS_QOS;
-  qos.liveliness().lease_duration = duration(1.0);
-  qos.liveliness().announcement_period = duration(0.25);
   if (options.heartbeat_lease > 0) {
     qos.liveliness().kind = fdds::MANUAL_BY_TOPIC_LIVELINESS_QOS;
     qos.liveliness().lease_duration = duration(options.heartbeat_lease);
@@ -63,6 +60,19 @@ void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options,
     qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
     qos.history().depth = 1;
   }
+}
+
+// Writers offer AUTOMATIC liveliness with a 1 s lease, so a reader that asks for it (a monitor)
+// notices a crashed process within a second. Readers ask for the default, an infinite lease,
+// unless they supervise heartbeats (QosOptions::heartbeat_lease): a finite lease on the reader
+// side runs Fast DDS 2.9's reader liveliness code on every sample received, where a recorder and
+// a controller were seen to crash (SIGBUS, SIGSEGV in WLP::sub_liveliness_changed) as their
+// readers were created while data arrived.
+void offer_liveliness(fdds::LivelinessQosPolicy& liveliness, const QosOptions& options) {
+  if (options.heartbeat_lease > 0) return;  // the heartbeat's (common_qos)
+  liveliness.kind = fdds::AUTOMATIC_LIVELINESS_QOS;
+  liveliness.lease_duration = duration(1.0);
+  liveliness.announcement_period = duration(0.25);
 }
 
 // A loop topic is keyless (one instance): room for kLoopWriterDepth samples of it, as much as a
@@ -180,6 +190,7 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   // well inside the 200 ms failsafe window.
   qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.1);
   common_qos(qos, qos_class, durable, data_sharing_);
+  offer_liveliness(qos.liveliness(), options);
   return qos;
 }
 
