@@ -63,6 +63,9 @@ set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200 RESOURCE_LOCK 
 
 # scripts/bench.sh (the README's table of speed figures) on this build tree: every row is printed;
 # no time is asserted (benchmarks measure, tests do not).
+add_test(NAME discovery_server COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.sh $<TARGET_FILE:heli>
+         ${CMAKE_CURRENT_BINARY_DIR}/discovery_server)
+set_tests_properties(discovery_server PROPERTIES TIMEOUT 300)
 add_test(NAME bench_script COMMAND ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
 set_tests_properties(bench_script PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir
   PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench")
