@@ -22,8 +22,6 @@ eprosima::fastrtps::Duration_t duration(double seconds) {
 }
 
 // The parts of writer and reader QoS that must agree (topics.hpp says why).
-constexpr std::uint32_t kPeerParticipants = 12;
-
 template <class Qos>
 void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options, bool data_sharing) {
   // Data-sharing delivers through shared memory between processes of one host, where the
@@ -102,6 +100,11 @@ eprosima::fastrtps::rtps::Locator_t udp_locator(const std::string& peer) {
   return locator;
 }
 
+// An initial peer without a port is tried on the ports of this many participants of its host:
+// a whole heli system (plant, estimator, controller, standby, set-points, recorder, launcher,
+// monitor and tools).
+constexpr std::uint32_t kPeerParticipants = 12;
+
 void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
   if (settings.transport == DdsTransport::automatic) return;  // the built-ins
   qos.transport().use_builtin_transports = false;
@@ -114,8 +117,6 @@ void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings
   // full socket buffer: each loss costs a heartbeat period before the reliable writer resends.
   udp->receiveBufferSize = socket_buffer_bytes();
   udp->interfaceWhiteList = settings.interfaces;
-  // An initial peer without a port is tried on the ports of this many participants of its host:
-  // a whole heli system (plant, estimator, controller, set-points, recorder, launcher, monitor).
   udp->maxInitialPeersRange = kPeerParticipants;
   qos.transport().user_transports.push_back(udp);
 }
