@@ -136,10 +136,13 @@ SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, cons
 
 bool watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
                          const std::string& input, const std::string& consequence, bool stay) {
-  if (lifecycle.state() != topics::NodeStateValue::running) return false;
+  // From failsafe too: an input that paused (a starved plant) and then ended with the run.
+  const topics::NodeStateValue state = lifecycle.state();
+  if (state != topics::NodeStateValue::running && state != topics::NodeStateValue::failsafe) return false;
   const double silence = wall_seconds() - last_input;
   if (silence <= timeout) return false;
   if (!peers.run_finished()) {
+    if (state == topics::NodeStateValue::failsafe) return false;
     lifecycle.set(topics::NodeStateValue::failsafe,
                   "no " + input + " for " + std::to_string(int(silence * 1000)) + " ms: " + consequence);
     return false;
