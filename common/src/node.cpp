@@ -16,6 +16,10 @@ void on_signal(int) { g_stop = true; }
 std::mutex g_heartbeat_mutex;
 NodeLifecycle* g_heartbeat = nullptr;
 std::thread::id g_heartbeat_thread;
+
+// How long an exiting node waits for its peers to acknowledge its last state (s): a frozen peer
+// costs at most this much at exit.
+constexpr double kLastStateTimeout = 1.0;
 }  // namespace
 
 void beat_heartbeat() {
@@ -63,6 +67,9 @@ NodeLifecycle::NodeLifecycle(Participant& participant, std::string node,
 }
 
 NodeLifecycle::~NodeLifecycle() {
+  // The last state (finished, say) must reach the peers before the writer goes: a peer that
+  // missed the plant's "finished" would never learn that the run is over.
+  writer_.wait_acknowledged(kLastStateTimeout);
   std::lock_guard<std::mutex> lock(g_heartbeat_mutex);
   if (g_heartbeat == this) g_heartbeat = nullptr;
 }
@@ -137,6 +144,7 @@ SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, cons
 bool watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
                          const std::string& input, const std::string& consequence, bool stay) {
   // From failsafe too: an input that paused (a starved plant) and then ended with the run.
+  peers.poll();  // every call, so no state waits in the reader until a later one replaces it
   const topics::NodeStateValue state = lifecycle.state();
   if (state != topics::NodeStateValue::running && state != topics::NodeStateValue::failsafe) return false;
   const double silence = wall_seconds() - last_input;
