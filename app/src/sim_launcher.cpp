@@ -509,11 +509,14 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       if (f.action == FaultAction::restart && target.essential) deadline = wall_seconds() + time_limit;
     }
     Child* done = reap(children);
-    if (done == &driver && succeeded(driver)) break;
+    if (succeeded(driver)) break;  // also when reaped together with another child
     if (done != nullptr && done->killed_by_fault && !done->essential) {
       log->warn("the {} is gone (killed by --fault): the run goes on without it", done->name);
       continue;
     }
+    // Once the driver has finished the run, the others leave by themselves (the recorder when
+    // the topics are quiet), maybe before the driver's process is gone: no failure.
+    if (done != nullptr && succeeded(*done) && watch.reached(driver.name, NodeStateValue::finished)) continue;
     if (done != nullptr && hand_over_to_standby(children, *done, watch)) {
       log->error("the {} (pid {}) {}: the standby controller flies on alone", done->name, done->pid,
                  describe_exit(done->status));
