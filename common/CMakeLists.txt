@@ -11,6 +11,6 @@ add_library(heli_freshness INTERFACE)
 target_include_directories(heli_freshness INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
 # DDS plumbing shared by every node: entities with the topics' QoS, lifecycle, logging, signals.
-add_library(heli_node src/dds.cpp src/node.cpp)
+add_library(heli_node src/dds.cpp src/dds_security.cpp src/node.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlog Threads::Threads)
+target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlog Threads::Threads PRIVATE OpenSSL::Crypto)

@@ -79,7 +79,7 @@ set_tests_properties(monitor_live_view_under_tmux PROPERTIES TIMEOUT 120)
 # dds domain 71 is served on port 18765 and checked from Node.
 set(HELI_JS_BRIDGE_DIR ${CMAKE_CURRENT_BINARY_DIR}/js_bridge)
 add_test(NAME bridge_js_npm_install
-         COMMAND bash -c "mkdir -p '${HELI_JS_BRIDGE_DIR}' && cp '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/package.json' '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/check_bridge.mjs' '${HELI_JS_BRIDGE_DIR}/' && cd '${HELI_JS_BRIDGE_DIR}' && npm install --no-audit --no-fund --no-package-lock --loglevel=error")
+         COMMAND bash -c "mkdir -p '${HELI_JS_BRIDGE_DIR}' && cp '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/package.json' '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/check_bridge.mjs' '${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/check_origin.mjs' '${HELI_JS_BRIDGE_DIR}/' && cd '${HELI_JS_BRIDGE_DIR}' && npm install --no-audit --no-fund --no-package-lock --loglevel=error")
 set_tests_properties(bridge_js_npm_install PROPERTIES FIXTURES_SETUP heli_js_bridge TIMEOUT 300)
 add_test(NAME bridge_js_foxglove_client
          COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/js_bridge/run_bridge_check.sh $<TARGET_FILE:heli> ${HELI_JS_BRIDGE_DIR} 18765 71)
@@ -107,3 +107,27 @@ add_dependencies(test_topic_tools heli)
 # Tuning (issue 12): preview, pre-filter and heli tune over real runs.
 heli_test(test_tuning ISOLATED heli_monitor)
 add_dependencies(test_tuning heli)
+
+# DDS Security: `heli keys init`, a secured run against outsiders, permissions, bad files.
+heli_test(test_security ISOLATED heli_monitor OpenSSL::Crypto)
+add_dependencies(test_security heli)
+
+# Other vendors: a Cyclone DDS peer (C types from idl/heli.idl by Cyclone's idlc, default QoS)
+# reads plant_truth and sends a set-point that heli tracks, with heli's names and with ROS 2's.
+enable_language(C)
+find_package(CycloneDDS REQUIRED)
+set(HELI_CYCLONE_GEN ${CMAKE_CURRENT_BINARY_DIR}/cyclone)
+add_custom_command(OUTPUT ${HELI_CYCLONE_GEN}/heli.c ${HELI_CYCLONE_GEN}/heli.h
+                   COMMAND ${CMAKE_COMMAND} -E make_directory ${HELI_CYCLONE_GEN}
+                   COMMAND idlc -t -o ${HELI_CYCLONE_GEN} ${PROJECT_SOURCE_DIR}/idl/heli.idl
+                   DEPENDS ${PROJECT_SOURCE_DIR}/idl/heli.idl)
+add_executable(cyclone_peer cyclone/cyclone_peer.c ${HELI_CYCLONE_GEN}/heli.c)
+target_include_directories(cyclone_peer PRIVATE ${HELI_CYCLONE_GEN})
+target_link_libraries(cyclone_peer PRIVATE CycloneDDS::ddsc)
+add_test(NAME cyclone_interop
+         COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/run_cyclone_check.sh $<TARGET_FILE:heli>
+                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/heli 131)
+add_test(NAME cyclone_interop_ros2_names
+         COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/run_cyclone_check.sh $<TARGET_FILE:heli>
+                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/ros2 132 ros2)
+set_tests_properties(cyclone_interop cyclone_interop_ros2_names PROPERTIES TIMEOUT 120)

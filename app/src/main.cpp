@@ -24,6 +24,7 @@
 #include "report.hpp"
 #include "setpoint_source.hpp"
 #include "sim_launcher.hpp"
+#include "keys.hpp"
 
 namespace {
 
@@ -186,6 +187,9 @@ int main(int argc, char** argv) {
   add_common(bridge, common);
   bridge->add_option("--bind", bridge_options.bind, "address to listen on (default 127.0.0.1; 0.0.0.0 for every interface)");
   bridge->add_option("--port", bridge_options.port, "TCP port (default 8765; 0: any free port)")->check(CLI::Range(0, 65535));
+  bridge->add_option("--allow-origin", bridge_options.allowed_origins,
+                     "admit WebSocket clients from this browser Origin too, e.g. https://app.foxglove.dev (repeatable; '*': any); "
+                     "by default only local pages (localhost, 127.x, [::1], file://) and non-browser clients");
 
   auto* replay = app.add_subcommand("replay", "republish a recorded MCAP file on its topics at the recorded speed");
   heli::ReplayOptions replay_options;
@@ -244,6 +248,14 @@ int main(int argc, char** argv) {
   std::string report_dir;
   report->add_option("RUN", report_dir, "run folder written by heli sim or heli monitor --record")->required()->check(CLI::ExistingDirectory);
 
+  auto* keys = app.add_subcommand("keys", "DDS Security files (dds.security.dir)");
+  keys->require_subcommand(1);
+  auto* keys_init = keys->add_subcommand("init", "make a CA, the signed governance, and per node an identity and its signed permissions");
+  std::string keys_dir;
+  int keys_days = 365;
+  keys_init->add_option("DIR", keys_dir, "new (or empty) folder for the files")->required();
+  keys_init->add_option("--days", keys_days, "validity of the certificates and permissions (default 365)")->check(CLI::Range(1, 36500));
+
   auto* check = app.add_subcommand("check", "re-check every recorded decision of a run: rebuild its QP, verify KKT to 1e-9");
   std::string check_dir, check_config;
   check->add_option("RUN", check_dir, "run folder written by heli sim (actuator_command.csv, config.yaml)")
@@ -278,6 +290,7 @@ int main(int argc, char** argv) {
     if (*qp) return heli::run_qp_tool(qp_file, qp_out);
     if (*report) return heli::write_report(report_dir);
     if (*check) return heli::run_check(check_dir, check_config);
+    if (*keys_init) return heli::init_keys(keys_dir, keys_days);
     const heli::Config c = load(common);
     if (*config) {
       std::cout << heli::describe_config(c);
@@ -373,6 +386,9 @@ int main(int argc, char** argv) {
       return heli::run_monitor_node(c, monitor_options);
     }
   } catch (const heli::ConfigError& e) {
+    std::cerr << "heli: " << e.what() << "\n";
+    return 2;
+  } catch (const heli::DdsSettingsError& e) {
     std::cerr << "heli: " << e.what() << "\n";
     return 2;
   } catch (const std::exception& e) {

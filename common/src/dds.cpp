@@ -1,4 +1,5 @@
 #include "heli/common/dds.hpp"
+#include "heli/common/dds_security.hpp"
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -10,6 +11,7 @@
 
 #include <algorithm>
 #include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <vector>
 
@@ -133,15 +135,49 @@ void use_discovery(fdds::DomainParticipantQos& qos, const DdsSettings& settings)
     throw std::runtime_error("dds.discovery_server = '" + settings.discovery_server + "': not a server address");
 }
 
+// ROS 2's names on the wire (its rmw conventions): topic "rt/" + name, type
+// "module::msg::dds_::Type_" for "module::msg::Type".
+std::string ros2_topic_name(const std::string& name) { return "rt/" + name; }
+std::string ros2_type_name(const std::string& type) {
+  const std::size_t last = type.rfind("::");
+  const std::size_t cut = last == std::string::npos ? 0 : last + 2;
+  return type.substr(0, cut) + "dds_::" + type.substr(cut) + "_";
+}
+
+// Every file a dds.sec.* property of an XML profile names must exist: Fast DDS only logs a
+// missing one, and a participant may start unsecured.
+void check_property_files(const fdds::DomainParticipantQos& qos) {
+  for (const auto& property : qos.properties().properties()) {
+    const std::string& value = property.value();
+    if (property.name().rfind("dds.sec.", 0) != 0 || value.rfind("file:", 0) != 0) continue;
+    std::error_code ec;
+    const std::size_t path = value.rfind("file://", 0) == 0 ? 7 : 5;
+    if (!std::filesystem::is_regular_file(value.substr(path), ec))
+      throw DdsSettingsError("XML profile (FASTRTPS_DEFAULT_PROFILES_FILE): " + property.name() + " = " + value +
+                             ": no such file");
+  }
+}
+
 }  // namespace
 
 Participant::Participant(const DdsSettings& settings, const std::string& name, fdds::DomainParticipantListener* listener) {
   auto* factory = fdds::DomainParticipantFactory::get_instance();
-  fdds::DomainParticipantQos qos = factory->get_default_participant_qos();  // honours XML profiles
+  // FASTRTPS_DEFAULT_PROFILES_FILE (or DEFAULT_FASTRTPS_PROFILES.xml): Fast DDS reads it on the
+  // first participant, after this QoS was taken; loaded first, its default profile is the QoS.
+  if (factory->load_profiles() != ReturnCode_t::RETCODE_OK)
+    throw DdsSettingsError("cannot load the Fast DDS XML profiles (FASTRTPS_DEFAULT_PROFILES_FILE)");
+  fdds::DomainParticipantQos qos = factory->get_default_participant_qos();
+  check_property_files(qos);
   qos.name("heli_" + name);
   if (std::getenv("FASTRTPS_DEFAULT_PROFILES_FILE") == nullptr) use_transports(qos, settings);
   use_discovery(qos, settings);
+  if (!settings.security_dir.empty()) {
+    const SecurityFiles files = security_files(settings.security_dir, name);
+    check_security_files(files);
+    use_security(qos, files);
+  }
   data_sharing_ = settings.transport != DdsTransport::udp;
+  ros2_names_ = settings.ros2_names;
   const int domain = settings.domain;
   participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
@@ -171,9 +207,11 @@ fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {
   fdds::TypeSupport support(type);
   auto found = topics_.find(name);
   if (found != topics_.end()) return found->second;
+  if (ros2_names_) type->setName(ros2_type_name(type->getName()).c_str());
   support.register_type(participant_);
-  fdds::Topic* t = participant_->create_topic(name, support.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
-  if (t == nullptr) throw std::runtime_error(std::string("cannot create topic ") + name);
+  const std::string wire_name = ros2_names_ ? ros2_topic_name(name) : name;
+  fdds::Topic* t = participant_->create_topic(wire_name, support.get_type_name(), fdds::TOPIC_QOS_DEFAULT);
+  if (t == nullptr) throw std::runtime_error("cannot create topic " + wire_name);
   topics_.emplace(name, t);
   return t;
 }
@@ -204,6 +242,7 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
   QosOptions durable = options;
   durable.durable = history == ReaderHistory::record;
   common_qos(qos, qos_class, durable, data_sharing_);
+  if (options.accept_volatile) qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   return qos;
 }
 

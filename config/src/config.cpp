@@ -412,6 +412,14 @@ std::vector<Param> build_params() {
        "ADDRESS[:PORT] (default port 11811) of a Fast DDS discovery server (`fastdds discovery -i 0 -l "
        "ADDRESS -p PORT`) to discover through instead of multicast; '' = multicast (and initial_peers)",
        at<&C::dds, &DdsSettings::discovery_server>, {}, false, optional(ipv4_peer())},
+      {"dds.security.dir", "-", any(),
+       "directory made by `heli keys init DIR`: DDS Security (authentication, access control, "
+       "encryption) for every node, each with its own identity; '' = off",
+       at<&C::dds, &DdsSettings::security_dir>, {}, false, {"a directory path or ''", [](const std::string&) { return true; }}},
+      {"dds.ros2_names", "-", any(),
+       "true: topics and types named as ROS 2 names them (rt/heli/measurement, heli::msg::dds_::Measurement_), "
+       "so `ros2 topic` sees them; every node of a system must agree",
+       at<&C::dds, &DdsSettings::ros2_names>},
   };
   t.insert(t.end(), rest.begin(), rest.end());
   return t;
@@ -943,8 +951,20 @@ Scenario parse_scenario_unprefixed(const std::string& text, const Config& config
 
 // ---------------------------------------------------------------------------------------------
 
+// ROS 2's domain variable, the domain when neither the config nor --domain names one.
+int ros_domain_id() {
+  const char* text = std::getenv("ROS_DOMAIN_ID");
+  if (text == nullptr || *text == 0) return 0;
+  char* end = nullptr;
+  const long id = std::strtol(text, &end, 10);
+  if (*end != 0 || id < 0 || id > 232)
+    throw ConfigError(std::string("ROS_DOMAIN_ID = '") + text + "': must be a DDS domain id 0..232 (or unset)");
+  return int(id);
+}
+
 Config default_config() {
   Config c;
+  c.dds.domain = ros_domain_id();
   c.plant.params = c.model;
   validate(c);
   return c;

@@ -25,7 +25,7 @@ class ControllerNode {
         role_(options.standby ? Role::standby : Role::primary),
         node_(config.dds, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
-        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
+        setpoint_reader_(node_.dds.any_durability_reader<msg::SetPoint>(ReaderHistory::all)),
         command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
         status_writer_(node_.dds.writer<msg::ControllerStatus>()),
@@ -233,7 +233,7 @@ class ControllerNode {
   std::uint64_t followed_applied_ = 0;
   NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;
-  Reader<msg::SetPoint> setpoint_reader_;
+  AnyDurabilityReader<msg::SetPoint> setpoint_reader_;  // heli's and other vendors' writers
   Writer<msg::ActuatorCommand> command_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
   Writer<msg::ControllerStatus> status_writer_;

@@ -34,7 +34,7 @@ class Gateway {
         telemetry_writer_(node_.dds.writer<msg::BoardTelemetry>()),
         link_writer_(node_.dds.writer<msg::LinkStatus>()),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
-        setpoint_reader_(node_.dds.reader<msg::SetPoint>(ReaderHistory::all)),
+        setpoint_reader_(node_.dds.any_durability_reader<msg::SetPoint>(ReaderHistory::all)),
         arm_reader_(node_.dds.reader<msg::ArmRequest>(ReaderHistory::all)),
         arm_reply_writer_(node_.dds.writer<msg::ArmReply>()) {
     publish_latency_.reserve(1 << 16);
@@ -356,7 +356,7 @@ class Gateway {
   Writer<msg::BoardTelemetry> telemetry_writer_;
   Writer<msg::LinkStatus> link_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
-  Reader<msg::SetPoint> setpoint_reader_;
+  AnyDurabilityReader<msg::SetPoint> setpoint_reader_;  // heli's and other vendors' writers
   Reader<msg::ArmRequest> arm_reader_;
   Writer<msg::ArmReply> arm_reply_writer_;
   // On-board MPC only: the board's set-points are taken here, so the answers come from here.

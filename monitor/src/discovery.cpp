@@ -11,6 +11,10 @@
 namespace heli {
 namespace {
 
+// A topic as heli names it: without the "rt/" of dds.ros2_names, so the tools and the recorder
+// find heli/... either way.
+std::string heli_topic_name(const std::string& wire) { return wire.rfind("rt/heli/", 0) == 0 ? wire.substr(3) : wire; }
+
 namespace fdds = eprosima::fastdds::dds;
 
 template <class Id>
@@ -90,7 +94,7 @@ void DiscoveryTracker::on_subscriber_discovery(fdds::DomainParticipant* particip
   using Status = eprosima::fastrtps::rtps::ReaderDiscoveryInfo;
   if (info.info.guid().guidPrefix == participant->guid().guidPrefix) return;  // our own
   std::lock_guard<std::mutex> lock(mutex_);
-  auto& readers = topics_[info.info.topicName().to_string()].readers;
+  auto& readers = topics_[heli_topic_name(info.info.topicName().to_string())].readers;
   if (info.status == Status::REMOVED_READER) {
     readers.erase(key(info.info.guid()));
     return;
@@ -103,7 +107,7 @@ void DiscoveryTracker::on_publisher_discovery(fdds::DomainParticipant*,
                                               eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) {
   using Status = eprosima::fastrtps::rtps::WriterDiscoveryInfo;
   std::lock_guard<std::mutex> lock(mutex_);
-  auto& writers = topics_[info.info.topicName().to_string()].writers;
+  auto& writers = topics_[heli_topic_name(info.info.topicName().to_string())].writers;
   if (info.status == Status::REMOVED_WRITER) {
     writers.erase(key(info.info.guid()));
     return;

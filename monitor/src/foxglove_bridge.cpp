@@ -98,6 +98,30 @@ std::shared_ptr<spdlog::logger> bridge_logger() {
 
 }  // namespace
 
+bool origin_allowed(const std::string& origin, const std::vector<std::string>& allowed) {
+  // No Origin: not a browser (a browser always sends one), so no page can be behind it.
+  if (origin.empty()) return true;
+  for (const std::string& a : allowed)
+    if (a == "*" || a == origin) return true;
+  if (origin == "file://") return true;  // a local page or Foxglove's desktop app
+  // scheme://host[:port] with host localhost, 127.x.x.x or [::1]: a page served by this host.
+  const std::size_t scheme_end = origin.find("://");
+  if (scheme_end == std::string::npos) return false;
+  const std::string scheme = origin.substr(0, scheme_end);
+  if (scheme != "http" && scheme != "https") return false;
+  std::string host = origin.substr(scheme_end + 3);
+  if (host.rfind("[::1]", 0) == 0) host = host.substr(5);
+  else {
+    const std::size_t colon = host.find(':');
+    const std::string name = host.substr(0, colon);
+    if (name != "localhost" && name.rfind("127.", 0) != 0) return false;
+    if (name.rfind("127.", 0) == 0 && name.find_first_not_of("0123456789.") != std::string::npos) return false;
+    host = colon == std::string::npos ? "" : host.substr(colon);
+  }
+  // What may follow the host: nothing, or ":PORT".
+  return host.empty() || (host[0] == ':' && host.size() > 1 && host.find_first_not_of("0123456789", 1) == std::string::npos);
+}
+
 struct FoxgloveBridge::Impl {
   Impl(const Config& config, const BridgeOptions& opts)
       : options(opts),
@@ -182,6 +206,13 @@ struct FoxgloveBridge::Impl {
 
   bool validate(Hdl h) {
     WsServer::connection_ptr con = server.get_con_from_hdl(h);
+    const std::string origin = con->get_request_header("Origin");
+    if (!origin_allowed(origin, options.allowed_origins)) {
+      log->warn("refused {}: Origin '{}' is not local (heli bridge --allow-origin {} admits it)",
+                con->get_remote_endpoint(), origin, origin);
+      con->set_status(websocketpp::http::status_code::forbidden);
+      return false;
+    }
     for (const std::string& p : con->get_requested_subprotocols())
       if (p == kSubprotocol) {
         con->select_subprotocol(kSubprotocol);

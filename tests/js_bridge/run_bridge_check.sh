@@ -40,6 +40,22 @@ elif ! grep -q "cannot listen on 127.0.0.1:$port: Address already in use" "$work
   echo "FAIL: the second bridge's error does not say the port is in use:"; cat "$work/second.log"; status=1
 fi
 
+# Browser pages: local origins are admitted, any other is refused (HTTP 403) unless allowed.
+origin() { (cd "$dir" && node check_origin.mjs "ws://127.0.0.1:$1" "$2" "$3") || status=1; }
+origin "$port" "http://localhost:3000" accept
+origin "$port" "http://127.0.0.1" accept
+origin "$port" "file://" accept
+origin "$port" "https://app.foxglove.dev" refuse
+origin "$port" "http://localhost.evil.example" refuse
+grep -q "refused .*Origin 'https://app.foxglove.dev' is not local" "$work/bridge.log" \
+  || { echo "FAIL: the bridge did not log the refused origin"; status=1; }
+"$heli" bridge --port $((port + 1)) --domain "$domain" --allow-origin https://app.foxglove.dev > "$work/allow.log" 2>&1 &
+allow_pid=$!
+for _ in $(seq 100); do (exec 3<>"/dev/tcp/127.0.0.1/$((port + 1))") 2>/dev/null && break; sleep 0.1; done
+origin $((port + 1)) "https://app.foxglove.dev" accept
+origin $((port + 1)) "https://other.example" refuse
+kill -INT $allow_pid; wait $allow_pid
+
 (cd "$dir" && node check_bridge.mjs "ws://127.0.0.1:$port" 3)
 check=$?
 [ $check -eq 0 ] || status=$check

@@ -18,6 +18,7 @@
 #include <fastdds/dds/topic/Topic.hpp>
 #include <fastdds/dds/topic/TypeSupport.hpp>
 #include <map>
+#include <set>
 #include <stdexcept>
 #include <string>
 
@@ -45,6 +46,7 @@ struct QosOptions {
   // owner asserts it (heli/node_state: the node's heartbeat); a reader requests it the same way.
   double heartbeat_lease = 0;
   bool durable = false;  // loop topics: TRANSIENT_LOCAL (set for writers and recording readers)
+  bool accept_volatile = false;  // readers of durable topics: VOLATILE, so volatile writers match
 };
 
 // The heartbeat of this process's node (NodeLifecycle registers its heli/node_state writer).
@@ -204,6 +206,25 @@ class Reader {
   }
 };
 
+// Takes a durable topic (set-points) from heli's writers, which are durable so that a reader
+// that joins late still gets everything, and from volatile ones, the DDS default of other
+// vendors and ROS 2, which a durable reader refuses as incompatible: two readers, and each
+// sample, which both may deliver, taken once (by its DDS identity).
+template <class T>
+class AnyDurabilityReader {
+ public:
+  AnyDurabilityReader(Reader<T> durable, Reader<T> open) : durable_(std::move(durable)), open_(std::move(open)) {}
+  bool take(T& sample, fdds::SampleInfo& info) {
+    while (durable_.take(sample, info) || open_.take(sample, info))
+      if (seen_.insert(info.sample_identity).second) return true;
+    return false;
+  }
+
+ private:
+  Reader<T> durable_, open_;
+  std::set<SampleIdentity> seen_;
+};
+
 class Participant {
  public:
   // `listener` (optional) gets the discovery callbacks from the very start: set later, it would
@@ -231,6 +252,13 @@ class Participant {
     return Reader<T>(r);
   }
 
+  template <class T>
+  AnyDurabilityReader<T> any_durability_reader(ReaderHistory history) {
+    QosOptions open;
+    open.accept_volatile = true;
+    return {reader<T>(history), reader<T>(history, open)};
+  }
+
  private:
   fdds::Topic* topic(const char* name, fdds::TopicDataType* type);
   fdds::DataWriterQos writer_qos(topics::QosClass qos, const QosOptions& options) const;
@@ -242,6 +270,7 @@ class Participant {
   fdds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, fdds::Topic*> topics_;
   bool data_sharing_ = false;
+  bool ros2_names_ = false;
 };
 
 }  // namespace heli

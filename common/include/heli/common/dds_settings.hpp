@@ -2,6 +2,7 @@
 // A plain struct, so the config can fill it without knowing Fast DDS.
 #pragma once
 
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,15 @@ struct DdsSettings {
   std::vector<std::string> interfaces;     // IPv4 addresses UDP may use; empty = all
   std::vector<std::string> initial_peers;  // "ADDRESS" or "ADDRESS:PORT" discovery unicasts to
   std::string discovery_server;            // "ADDRESS[:PORT]" of a discovery server; "" = multicast
+  std::string security_dir;                // `heli keys init` output: DDS Security on; "" = off
+  bool ros2_names = false;                 // topics rt/<name>, types <module>::dds_::<Type>_
+};
+
+// A setting that cannot work, found when a participant is made (a file of dds.security.dir):
+// bad input, exit code 2, like a config error.
+class DdsSettingsError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
 };
 
 // The defaults on `domain`.

@@ -40,13 +40,14 @@
 //   writer has not matched the reader yet, and a volatile reply would be lost (seen on a loaded
 //   machine). Durable, the reply still arrives; each names its request (DDS related sample
 //   identity, or the arm request's id), so an old reply is never taken for a new one.
-// - Liveliness: AUTOMATIC with a 1 s lease offered by every writer, so a reader that asks for it
-//   notices a crashed process within a second instead of never (the DDS default). heli's readers
-//   ask for the default (infinite), which any writer offers, and watch freshness by their own
-//   timeouts and deadlines. The heli/node_state writer is the node's heartbeat instead:
-//   MANUAL_BY_TOPIC with a 0.75 s lease (kHeartbeatLease), asserted by the node's main loop, and
-//   the launcher's reader asks for it, so `heli sim` names a frozen or deadlocked node, which
-//   AUTOMATIC liveliness (asserted by DDS's own threads) would not.
+// - Liveliness: writers offer AUTOMATIC with a 1 s lease, so a reader that asks for a lease
+//   notices a crashed process within a second. heli's readers ask for none (the DDS default,
+//   AUTOMATIC with an infinite lease), so the default writers of other vendors and of ROS 2 match
+//   them; freshness is the writers' deadline and the nodes' failsafe timers. The one exception
+//   is the heartbeat: heli/node_state writers offer MANUAL_BY_TOPIC with a 0.75 s lease
+//   (kHeartbeatLease), asserted by the node's main loop, and the launcher's reader requests it,
+//   so `heli sim` names a frozen or deadlocked node, which AUTOMATIC liveliness (asserted by
+//   DDS's own threads) would not; only heli nodes write that topic.
 #pragma once
 
 #include <cstdint>

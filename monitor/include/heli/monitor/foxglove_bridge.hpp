@@ -13,6 +13,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "heli/config/config.hpp"
 
@@ -23,7 +24,15 @@ struct BridgeOptions {
   int port = 8765;                 // 0: any free port (see FoxgloveBridge::port)
   std::size_t client_buffer_limit = 4u << 20;  // bytes queued for one client before it drops
   std::size_t queue_limit = 4096;               // messages waiting for the server thread
+  // Origins (as a browser sends them, "https://app.foxglove.dev") admitted besides the local
+  // ones; "*" admits any. See origin_allowed.
+  std::vector<std::string> allowed_origins;
 };
+
+// Whether a WebSocket handshake with this Origin header is admitted: none (not a browser),
+// "file://", http(s) from localhost, 127.x.x.x or [::1] (any port), or one of `allowed`. Any other
+// page a browser on this host opens could otherwise read the rig's data (cross-site WebSocket).
+bool origin_allowed(const std::string& origin, const std::vector<std::string>& allowed);
 
 struct BridgeStats {
   std::uint64_t received = 0;      // samples taken from DDS

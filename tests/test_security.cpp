@@ -1,0 +1,197 @@
+// DDS Security (dds.security.dir, `heli keys init`): real heli processes secured by Fast DDS's
+// builtin plugins, against a plain participant, an unsecured `heli setpoint`, an identity without
+// the permission it tries to use, and files that are missing, expired or not the CA's.
+#include <gtest/gtest.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
+
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <fastdds/dds/domain/DomainParticipantListener.hpp>
+
+#include "e2e_support.hpp"
+#include "heli/common/dds.hpp"
+#include "heli/common/dds_security.hpp"
+#include "heli/monitor/csv_table.hpp"
+
+namespace heli {
+namespace {
+
+namespace fs = std::filesystem;
+using test::Process;
+using test::at;
+
+// Made once per test binary run (a few seconds of openssl).
+const std::string& keys() {
+  static const std::string dir = [] {
+    const std::string d = test::make_test_dir("security") + "/keys";
+    Process init({"keys", "init", d}, fs::path(d).parent_path().string(), "keys_init");
+    EXPECT_TRUE(init.wait(120));
+    EXPECT_EQ(init.exit_code(), 0) << init.err();
+    return d;
+  }();
+  return dir;
+}
+
+DdsSettings secured(int domain, const std::string& dir = keys()) {
+  DdsSettings s = on_domain(domain);
+  s.security_dir = dir;
+  return s;
+}
+
+// Counts the heli topics' writers discovered (endpoint discovery, SEDP).
+struct DiscoveryCounter : fdds::DomainParticipantListener {
+  void on_publisher_discovery(fdds::DomainParticipant*, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
+    if (std::string(info.info.topicName().c_str()).find("heli/") != std::string::npos) ++writers;
+  }
+  std::atomic<int> writers{0};
+};
+
+int truth_samples_within(Participant& dds, double seconds) {
+  Reader<msg::PlantTruth> reader = dds.reader<msg::PlantTruth>(ReaderHistory::all);
+  msg::PlantTruth t;
+  int n = 0;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    while (reader.take(t)) ++n;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return n;
+}
+
+TEST(Security, KeysInitMakesValidFilesForEveryNodeAndRefusesAFolderInUse) {
+  for (const char* node : {"plant", "estimator", "controller", "standby", "setpoints", "setpoint", "arm", "recorder",
+                           "monitor", "gateway", "board", "sim", "bridge", "replay", "echo", "hz", "topics"})
+    EXPECT_NO_THROW(check_security_files(security_files(keys(), node))) << node;
+  Process again({"keys", "init", keys()}, fs::path(keys()).parent_path().string(), "keys_again");
+  ASSERT_TRUE(again.wait(30));
+  EXPECT_EQ(again.exit_code(), 2);
+  EXPECT_NE(again.err().find("not empty"), std::string::npos) << again.err();
+}
+
+TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
+  const std::string dir = test::make_test_dir("secured-run");
+  const std::string plain = test::domain_config(dir, 121);
+  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 121, security: {dir: " + keys() + "}}\n");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 14\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+
+  {
+    DiscoveryCounter outsider_discovery;
+    Participant outsider(on_domain(121), "outsider", &outsider_discovery);
+    Participant insider(secured(121), "echo");
+    EXPECT_EQ(truth_samples_within(outsider, 4.0), 0) << "a participant without keys read plant_truth";
+    EXPECT_EQ(outsider_discovery.writers.load(), 0) << "a participant without keys discovered heli's writers";
+    EXPECT_GT(truth_samples_within(insider, 1.0), 0) << "an authenticated reader got no plant_truth: the run is not flying";
+  }
+  // The set-point of a `heli setpoint` without the keys never arrives; the operator's does.
+  Process outsider({"setpoint", "--config", plain, "--theta", "0.15", "--psi", "0"}, dir, "outsider_setpoint");
+  ASSERT_TRUE(outsider.wait(30));
+  EXPECT_EQ(outsider.exit_code(), 1);
+  EXPECT_NE(outsider.err().find("no controller is listening"), std::string::npos) << outsider.err();
+  Process operator_setpoint({"setpoint", "--config", config, "--theta", "0.1", "--psi", "0", "--at", "9"}, dir, "operator");
+  ASSERT_TRUE(operator_setpoint.wait(30));
+  EXPECT_EQ(operator_setpoint.exit_code(), 0) << operator_setpoint.err();
+
+  ASSERT_TRUE(sim.wait(90));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  const CsvTable setpoints = CsvTable::read(dir + "/run/setpoint.csv");
+  for (double theta : setpoints.column("theta")) EXPECT_NE(theta, 0.15) << "the outsider's set-point was recorded";
+  EXPECT_LT(std::abs(at(truth, "theta", 8.9)), 0.02);         // held at 0 until the operator's step
+  EXPECT_LT(std::abs(at(truth, "theta", 14.0) - 0.1), 0.02);  // 5 s after it
+}
+
+TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {
+  Participant estimator(secured(122), "estimator");
+  EXPECT_NO_THROW(estimator.writer<msg::StateEstimate>());
+  try {
+    estimator.writer<msg::ActuatorCommand>();
+    ADD_FAILURE() << "the estimator's identity created a heli/actuator_command writer";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("heli/actuator_command"), std::string::npos) << e.what();
+  }
+  Participant controller(secured(122), "controller");
+  EXPECT_NO_THROW(controller.writer<msg::ActuatorCommand>());
+  Participant operator_tool(secured(122), "setpoint");
+  EXPECT_NO_THROW(operator_tool.writer<msg::SetPoint>());
+  EXPECT_THROW(controller.writer<msg::SetPoint>(), std::runtime_error);  // set-points: the operator only
+}
+
+// A copy of the keys with one file replaced; `heli topics` must refuse it naming the file.
+std::string refused(const std::string& name, const std::function<void(const std::string&)>& spoil) {
+  const std::string dir = test::make_test_dir("spoiled-" + name);
+  fs::copy(keys(), dir + "/keys", fs::copy_options::recursive | fs::copy_options::copy_symlinks);
+  spoil(dir + "/keys");
+  const std::string config = test::write_file(dir + "/c.yaml", "dds: {domain: 123, security: {dir: " + dir + "/keys}}\n");
+  Process topics({"topics", "--config", config, "--wait", "1"}, dir, "topics");
+  EXPECT_TRUE(topics.wait(30));
+  EXPECT_EQ(topics.exit_code(), 2) << name << ": " << topics.err();
+  return topics.err();
+}
+
+// A certificate of the keys' CA whose validity ended yesterday.
+void write_expired_certificate(const std::string& keys_dir, const std::string& path) {
+  FILE* f = fopen((keys_dir + "/ca.key").c_str(), "r");
+  EVP_PKEY* ca_key = PEM_read_PrivateKey(f, nullptr, nullptr, nullptr);
+  fclose(f);
+  f = fopen((keys_dir + "/ca.pem").c_str(), "r");
+  X509* ca = PEM_read_X509(f, nullptr, nullptr, nullptr);
+  fclose(f);
+  f = fopen((keys_dir + "/tools/key.pem").c_str(), "r");
+  EVP_PKEY* key = PEM_read_PrivateKey(f, nullptr, nullptr, nullptr);
+  fclose(f);
+  X509* cert = X509_new();
+  X509_set_version(cert, 2);
+  ASN1_INTEGER_set(X509_get_serialNumber(cert), 4242);
+  X509_gmtime_adj(X509_getm_notBefore(cert), -10 * 86400);
+  X509_gmtime_adj(X509_getm_notAfter(cert), -86400);
+  X509_set_pubkey(cert, key);
+  X509_NAME_add_entry_by_txt(X509_get_subject_name(cert), "CN", MBSTRING_ASC,
+                             reinterpret_cast<const unsigned char*>("heli-tools"), -1, -1, 0);
+  X509_set_issuer_name(cert, X509_get_subject_name(ca));
+  X509_sign(cert, ca_key, EVP_sha256());
+  f = fopen(path.c_str(), "w");
+  PEM_write_X509(f, cert);
+  fclose(f);
+  X509_free(cert);
+  X509_free(ca);
+  EVP_PKEY_free(key);
+  EVP_PKEY_free(ca_key);
+}
+
+TEST(Security, AMissingExpiredOrForeignFileStopsTheNodeNamingTheFile) {
+  const std::string other = test::make_test_dir("other-ca") + "/keys";
+  Process init({"keys", "init", other}, fs::path(other).parent_path().string(), "keys_init");
+  ASSERT_TRUE(init.wait(120));
+  ASSERT_EQ(init.exit_code(), 0) << init.err();
+
+  EXPECT_NE(refused("missing", [](const std::string& d) { fs::remove(d + "/tools/key.pem"); })
+                .find("topics/key.pem: no such file"),
+            std::string::npos);
+  EXPECT_NE(refused("expired", [](const std::string& d) { write_expired_certificate(d, d + "/tools/cert.pem"); })
+                .find("topics/cert.pem: expired on"),
+            std::string::npos);
+  EXPECT_NE(refused("foreign-cert", [&](const std::string& d) {
+              fs::copy_file(other + "/tools/cert.pem", d + "/tools/cert.pem", fs::copy_options::overwrite_existing);
+            }).find("topics/cert.pem: not issued by ca.pem"),
+            std::string::npos);
+  EXPECT_NE(refused("foreign-key", [&](const std::string& d) {
+              fs::copy_file(other + "/tools/key.pem", d + "/tools/key.pem", fs::copy_options::overwrite_existing);
+            }).find("topics/key.pem: not the key of"),
+            std::string::npos);
+  EXPECT_NE(refused("foreign-permissions", [&](const std::string& d) {
+              fs::copy_file(other + "/tools/permissions.p7s", d + "/tools/permissions.p7s", fs::copy_options::overwrite_existing);
+            }).find("topics/permissions.p7s: not signed by the CA"),
+            std::string::npos);
+  EXPECT_NE(refused("edited-governance", [&](const std::string& d) {
+              std::string text = Process::slurp(d + "/governance.p7s");
+              text.replace(text.find("ENCRYPT"), 7, "NONE   ");
+              test::write_file(d + "/governance.p7s", text);
+            }).find("governance.p7s: not signed by the CA"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace heli
