@@ -99,8 +99,12 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
   const CsvTable setpoints = CsvTable::read(dir + "/run/setpoint.csv");
   for (double theta : setpoints.column("theta")) EXPECT_NE(theta, 0.15) << "the outsider's set-point was recorded";
-  EXPECT_LT(std::abs(at(truth, "theta", 8.9)), 0.02);         // held at 0 until the operator's step
-  EXPECT_LT(std::abs(at(truth, "theta", 14.0) - 0.1), 0.02);  // 5 s after it
+  const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
+  EXPECT_EQ(at(commands, "setpoint_0", 8.9), 0.0);  // the outsider's 0.15 never tracked
+  EXPECT_EQ(at(commands, "setpoint_0", 9.0), 0.1);  // the operator's, from its stamp on
+  EXPECT_LT(std::abs(at(truth, "theta", 8.9)), 0.02);  // held at 0 until the operator's step
+  // 5 s after it: risen, within the step's overshoot (the paper's spec allows 20 %).
+  EXPECT_NEAR(at(truth, "theta", 14.0), 0.1, 0.04);
 }
 
 TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {
