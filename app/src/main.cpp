@@ -288,7 +288,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*qp) return heli::run_qp_tool(qp_file, qp_out);
-    if (*report) return heli::write_report(report_dir);
+    if (*report) return heli::write_report(report_dir, true);
     if (*check) return heli::run_check(check_dir, check_config);
     if (*keys_init) return heli::init_keys(keys_dir, keys_days);
     const heli::Config c = load(common);

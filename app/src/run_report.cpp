@@ -192,6 +192,40 @@ std::string describe(const FailsafeReport& f) {
   return text + (f.reason.empty() ? std::string() : ": " + f.reason);
 }
 
+Scenario flown_schedule(const std::string& dir, const Scenario& scenario) {
+  const auto exists = [&](const std::string& name) {
+    return std::filesystem::exists(dir + "/" + name) && std::filesystem::file_size(dir + "/" + name) > 0;
+  };
+  Scenario flown = scenario;
+  const CsvTable outputs = CsvTable::read(dir + (exists("plant_truth.csv") ? "/plant_truth.csv" : "/measurement.csv"));
+  if (outputs.rows() > 0) flown.duration = std::max(flown.duration, outputs.column("stamp").back());
+  // The commands record the set-point tracked: with a pre-filter, not the one sent.
+  bool filtered = false;
+  if (exists("config.yaml")) {
+    const Config config = load_config(dir + "/config.yaml");
+    for (int i = 0; i < kOutputs; ++i) filtered = filtered || natural_frequency(config.prefilter, i) > 0;
+  }
+  std::vector<ScenarioStep> steps;
+  if (exists("actuator_command.csv") && !filtered) {
+    const CsvTable c = CsvTable::read(dir + "/actuator_command.csv");
+    const auto &t = c.column("stamp"), &theta = c.column("setpoint_0"), &psi = c.column("setpoint_1");
+    for (std::size_t i = 0; i < c.rows(); ++i)
+      if (steps.empty() || steps.back().theta != theta[i] || steps.back().psi != psi[i]) steps.push_back({t[i], theta[i], psi[i]});
+  } else if (exists("setpoint.csv")) {
+    const CsvTable sp = CsvTable::read(dir + "/setpoint.csv");
+    for (std::size_t i = 0; i < sp.rows(); ++i)
+      steps.push_back({sp.column("stamp")[i], sp.column("theta")[i], sp.column("psi")[i]});
+    std::stable_sort(steps.begin(), steps.end(), [](const ScenarioStep& a, const ScenarioStep& b) { return a.t < b.t; });
+    // Before its first entry a schedule holds 0, 0.
+    if (!steps.empty() && steps.front().t > 0) steps.insert(steps.begin(), {0.0, 0.0, 0.0});
+  }
+  if (!steps.empty()) {
+    if (steps.front().t > 0) steps.insert(steps.begin(), {0.0, steps.front().theta, steps.front().psi});
+    flown.steps = steps;
+  }
+  return flown;
+}
+
 // A board run has no ground truth and, with the MPC on the board, no host commands: the
 // figures then come from the measurements and the board's telemetry.
 RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const FailsafeReport& board_failsafe) {
@@ -202,6 +236,11 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const
   const CsvTable status = CsvTable::read(dir + (host_commands ? "/controller_status.csv" : "/board_telemetry.csv"));
   RunSummary s;
   s.samples = outputs.rows();
+  if (s.samples > 0) {
+    s.initial_t = outputs.column("stamp")[0];
+    s.initial_theta = outputs.column("theta")[0];
+    s.initial_psi = outputs.column("psi")[0];
+  }
 
   // With preview the controller sees a change p samples ahead and moves for it: a step's
   // window ends there, not at the change, so that it measures this step alone.
@@ -210,17 +249,24 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const
     const Config config = load_config(dir + "/config.yaml");
     if (config.mpc.preview) lookahead = config.mpc.prediction_horizon * config.mpc.Ts;
   }
+  const Scenario flown = flown_schedule(dir, scenario);
   std::vector<std::pair<double, double>> theta_sp, psi_sp;
   std::vector<double> changes;
-  for (const ScenarioStep& step : scenario.steps) {
+  for (const ScenarioStep& step : flown.steps) {
+    // A change to what the scenario does not have in force at that time was sent by hand.
+    const ScenarioStep* planned = nullptr;
+    for (const ScenarioStep& p : scenario.steps)
+      if (p.t <= step.t + 1e-9) planned = &p;
+    const bool scheduled = planned && planned->theta == step.theta && planned->psi == step.psi;
+    s.setpoints_by_hand += !scheduled && &step != &flown.steps.front();
     theta_sp.emplace_back(step.t, step.theta);
     psi_sp.emplace_back(step.t, step.psi);
     changes.push_back(step.t - lookahead);
   }
   const auto& t = outputs.column("stamp");
-  for (const auto& w : step_windows("theta", theta_sp, changes, scenario.duration))
+  for (const auto& w : step_windows("theta", theta_sp, changes, flown.duration))
     s.steps.push_back(step_metrics(w, t, outputs.column("theta")));
-  for (const auto& w : step_windows("psi", psi_sp, changes, scenario.duration))
+  for (const auto& w : step_windows("psi", psi_sp, changes, flown.duration))
     s.steps.push_back(step_metrics(w, t, outputs.column("psi")));
   std::sort(s.steps.begin(), s.steps.end(), [](const StepMetrics& a, const StepMetrics& b) { return a.step.t_start < b.step.t_start; });
 
@@ -264,6 +310,15 @@ void print_run_summary(std::ostream& out, const RunSummary& s, const std::string
                   m.steady_state_error);
     out << line;
   }
+  if (s.setpoints_by_hand > 0)
+    out << s.setpoints_by_hand << " of these set-point changes are not in the scenario (sent by hand with heli setpoint)\n";
+  std::snprintf(line, sizeof line,
+                "initial condition: theta %.3f rad, psi %.3f rad at t = %.2f s; the reference starts at rest at 0, 0%s\n",
+                s.initial_theta, s.initial_psi, s.initial_t,
+                std::abs(s.initial_theta) > 0.02 || std::abs(s.initial_psi) > 0.02
+                    ? " (this run did not, e.g. a rig resting on its pitch stop: its first step is not comparable)"
+                    : "");
+  out << line;
   std::snprintf(line, sizeof line,
                 "\nsamples %zu; max |du| %.3f %%/sample; Vm_p %.2f..%.2f %%; Vm_y %.2f..%.2f %%; held %zu; "
                 "failsafe samples %zu\n",

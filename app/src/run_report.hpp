@@ -34,6 +34,8 @@ struct FailsafeReport {
 
 struct RunSummary {
   std::vector<StepMetrics> steps;
+  std::size_t setpoints_by_hand = 0;  // set-point changes in force that the scenario does not hold
+  double initial_t = 0, initial_theta = 0, initial_psi = 0;  // the first recorded output (s, rad)
   double max_du = 0;
   double min_u[2] = {0, 0}, max_u[2] = {0, 0};
   Percentiles solve_time;       // s
@@ -41,6 +43,12 @@ struct RunSummary {
   std::size_t samples = 0, held = 0;
   FailsafeReport failsafe;  // samples == 0: none
 };
+
+// The set-points in force during the recorded flight, as steps: the commands' own (so set-points
+// sent by hand with `heli setpoint` are in), else the recorded heli/setpoint (schedule and hand-sent
+// entries by time), else the scenario's. The duration is the scenario's, or the last recorded
+// output's stamp when it is longer (a folder of `heli monitor --record`).
+Scenario flown_schedule(const std::string& run_dir, const Scenario& scenario);
 
 // `board_failsafe`: the sample at which the launcher saw the board enter failsafe (a board run
 // records no truth; link_status has no sample number), if it did.
