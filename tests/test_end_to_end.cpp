@@ -61,6 +61,10 @@ TEST(EndToEnd, ConstrainedScenarioBindsEveryBoundWithNoFailsafeAndReachesEverySe
   EXPECT_EQ(truth.column("commands_clipped").back(), 0.0);
   EXPECT_EQ(truth.column("commands_rejected").back(), 0.0);
   expect_decisions_certified(dir + "/run");  // every decision at its constraints, too
+  // The report's zoomed axes of the control signals hold the bounds they reach, and draw them.
+  const std::string script = Process::slurp(dir + "/run/report.gp");
+  EXPECT_NE(script.find("title 'u_min'"), std::string::npos);
+  EXPECT_NE(script.find("title 'u_max'"), std::string::npos);
 }
 
 TEST(EndToEnd, TheReportRejectsAFolderThatIsNotARun) {

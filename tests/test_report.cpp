@@ -3,6 +3,11 @@
 // table that holds the hand-sent step and notes the initial condition.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+
+#include "heli/monitor/csv_table.hpp"
 #include "e2e_support.hpp"
 
 namespace heli {
@@ -39,6 +44,18 @@ TEST(Report, DrawsAMonitorFolderWithASetpointSentByHand) {
   EXPECT_NE(table.find("initial condition: theta 0.000 rad, psi 0.000 rad"), std::string::npos) << table;
   EXPECT_NE(table.find("no config.yaml"), std::string::npos) << table;
   EXPECT_EQ(report.out().find(table), 0u) << "the table is printed too:\n" << report.out();
+  // Vm_p moves over a few % of its 0..100 % range: its axis is zoomed to that range, bounds outside.
+  const std::string script = Process::slurp(run + "/report.gp");
+  const auto title = script.find("set title 'Vm_p (bounds 0 .. 100 %, outside this zoomed axis)'");
+  ASSERT_NE(title, std::string::npos) << script;
+  double lo = NAN, hi = NAN;
+  ASSERT_EQ(std::sscanf(script.c_str() + script.find("set yrange [", title), "set yrange [%lf:%lf]", &lo, &hi), 2);
+  const CsvTable commands = CsvTable::read(run + "/actuator_command.csv");
+  const auto& vm = commands.column("vm_pitch");
+  EXPECT_LE(lo, *std::min_element(vm.begin(), vm.end()));
+  EXPECT_GE(hi, *std::max_element(vm.begin(), vm.end()));
+  EXPECT_GT(lo, 0.0);
+  EXPECT_LT(hi - lo, 20.0);
   const std::string svg = Process::slurp(run + "/report.svg");
   EXPECT_NE(svg.find("heli run hand_run:"), std::string::npos);
   for (const char* panel : {"against +-du_max = 5 %/sample", "estimation error", "not optimal", "set-point in force"})
