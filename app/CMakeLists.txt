@@ -9,6 +9,7 @@ add_executable(heli
   src/replay.cpp
   src/board_check.cpp
   src/check.cpp
+  src/export.cpp
   src/cli_checks.cpp
   src/arm.cpp
   src/keys.cpp

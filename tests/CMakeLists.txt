@@ -135,3 +135,8 @@ set_tests_properties(cyclone_interop cyclone_interop_ros2_names PROPERTIES TIMEO
 # heli report on sim and monitor folders: panels, hand-sent set-points, plain titles.
 heli_test(test_report ISOLATED heli_monitor)
 add_dependencies(test_report heli)
+
+# Every command block of README.md and firmware/README.md runs as written (or is listed as left
+# out, with the test that runs it): tests/readme_commands.sh.
+add_test(NAME readme_commands COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
+set_tests_properties(readme_commands PROPERTIES TIMEOUT 900)

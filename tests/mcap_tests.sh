@@ -45,8 +45,14 @@ case $mode in
       cat "$work/sim.log"
       exit 1
     }
-    check "$work/run/run.mcap" "$work/run"
+    check "$work/run/run.mcap" "$work/run" --attachment scenario.yaml
     "$heli" check "$work/run" || exit 1
+    # The run's time as log time (--log-time sim): log_time = stamp.
+    "$heli" sim --config "$work/config.yaml" --record "$work/sim_time" --log-time sim >"$work/sim_time.log" 2>&1 || {
+      cat "$work/sim_time.log"
+      exit 1
+    }
+    check "$work/sim_time/run.mcap" "$work/sim_time" --attachment scenario.yaml
     # Cut in the middle of a record, as a killed writer might leave it: the stream reader still
     # reads every complete chunk, and what it reads matches the CSVs.
     size=$(stat -c %s "$work/run/run.mcap")

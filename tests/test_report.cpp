@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 
 #include "heli/monitor/csv_table.hpp"
 #include "e2e_support.hpp"
@@ -60,6 +61,49 @@ TEST(Report, DrawsAMonitorFolderWithASetpointSentByHand) {
   EXPECT_NE(svg.find("heli run hand_run:"), std::string::npos);
   for (const char* panel : {"against +-du_max = 5 %/sample", "estimation error", "not optimal", "set-point in force"})
     EXPECT_NE(svg.find(panel), std::string::npos) << panel;
+}
+
+// The same kind of folder exported for PlotJuggler (one CSV, one time column), with its units.
+TEST(Report, ExportMergesTheCsvFilesOnOneTimeColumnAndUnitsAreBesideThem) {
+  const std::string dir = test::make_test_dir("export");
+  const std::string config = test::domain_config(dir, 134);
+  const std::string run = dir + "/run";
+  Process sim({"sim", "--config", config, "--record", run}, dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  Process wide({"export", run, "--wide", dir + "/wide.csv"}, dir, "export");
+  ASSERT_TRUE(wide.wait(60));
+  ASSERT_EQ(wide.exit_code(), 0) << wide.err();
+  std::ifstream in(dir + "/wide.csv");
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("time,measurement/k,measurement/epoch,measurement/stamp,measurement/theta,", 0), 0u) << header;
+  EXPECT_NE(header.find(",actuator_command/vm_pitch,"), std::string::npos) << header;
+  EXPECT_NE(header.find(",plant_truth/theta,"), std::string::npos) << header;
+  const std::size_t columns = std::count(header.begin(), header.end(), ',') + 1;
+  std::size_t rows = 0;
+  double last = -1;
+  bool full_row = false;
+  while (std::getline(in, line)) {
+    ++rows;
+    EXPECT_EQ(std::size_t(std::count(line.begin(), line.end(), ',') + 1), columns) << line;
+    const double t = std::stod(line.substr(0, line.find(',')));
+    EXPECT_GT(t, last) << "time must increase";
+    last = t;
+    full_row = full_row || line.find(",,") == std::string::npos;
+  }
+  EXPECT_EQ(rows, 1201u);  // 60 s at 50 ms, and the set-points' times fall on samples
+  EXPECT_TRUE(full_row) << "no time at which every topic has a sample";
+  const std::string units = Process::slurp(run + "/units.yaml");
+  EXPECT_NE(units.find("measurement.csv:\n  k: \"sample\"\n"), std::string::npos) << units;
+  EXPECT_NE(units.find("  vm_pitch: \"%\"\n"), std::string::npos) << units;
+  EXPECT_NE(units.find("  du_pitch: \"%/sample\"\n"), std::string::npos) << units;
+  EXPECT_NE(units.find("  theta_dot: \"rad/s\"\n"), std::string::npos) << units;
+
+  Process empty({"export", dir, "--wide", dir + "/none.csv"}, dir, "empty");
+  ASSERT_TRUE(empty.wait(30));
+  EXPECT_EQ(empty.exit_code(), 2);
+  EXPECT_NE(empty.err().find("holds no recorded topic"), std::string::npos) << empty.err();
 }
 
 }  // namespace

@@ -18,6 +18,7 @@
 #include "arm.hpp"
 #include "board_check.hpp"
 #include "check.hpp"
+#include "export.hpp"
 #include "cli_checks.hpp"
 #include "qp_tool.hpp"
 #include "replay.hpp"
@@ -105,6 +106,9 @@ int main(int argc, char** argv) {
                   "NODE:ACTION@T (repeatable): at T s of the flight, kill (SIGKILL), stop (SIGSTOP), cont (SIGCONT) or "
                   "restart NODE (plant, estimator, controller, standby, setpoints, recorder, gateway, board)");
   sim->footer(heli::kSimExitCodes);
+  sim->add_option("--log-time", sim_options.log_time, "MCAP log times: wall (wall clock, as live tools see it) or sim (the run's time)")
+      ->check(CLI::IsMember({"wall", "sim"}))
+      ->capture_default_str();
   sim->add_flag("--standby", sim_options.standby, "start a hot-standby controller beside the primary (it takes over when the primary dies or freezes)");
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
@@ -159,6 +163,11 @@ int main(int argc, char** argv) {
   monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
   monitor->add_flag("--append", monitor_options.append,
                     "continue the CSV files of the --record folder (a restarted recorder); MCAP into the first free run-N.mcap");
+  std::string monitor_log_time = "wall";
+  monitor->add_option("--log-time", monitor_log_time,
+                      "MCAP log times: wall (wall clock at reception, publish time the writer's; default) or sim (the samples' stamps)")
+      ->check(CLI::IsMember({"wall", "sim"}))
+      ->capture_default_str();
   std::string wait_topics;
   monitor->add_option("--wait-for-topics", wait_topics, "comma-separated topics (without heli/) that must have a writer before it is ready");
 
@@ -255,6 +264,10 @@ int main(int argc, char** argv) {
   int keys_days = 365;
   keys_init->add_option("DIR", keys_dir, "new (or empty) folder for the files")->required();
   keys_init->add_option("--days", keys_days, "validity of the certificates and permissions (default 365)")->check(CLI::Range(1, 36500));
+  auto* export_cmd = app.add_subcommand("export", "merge a run's CSV files on one time column (PlotJuggler, spreadsheets)");
+  std::string export_dir, export_file;
+  export_cmd->add_option("RUN", export_dir, "run folder written by heli sim or heli monitor --record")->required()->check(CLI::ExistingDirectory);
+  export_cmd->add_option("--wide", export_file, "the merged CSV file to write: time, then <topic>/<column> ...")->required();
 
   auto* check = app.add_subcommand("check", "re-check every recorded decision of a run: rebuild its QP, verify KKT to 1e-9");
   std::string check_dir, check_config;
@@ -291,6 +304,7 @@ int main(int argc, char** argv) {
     if (*report) return heli::write_report(report_dir, true);
     if (*check) return heli::run_check(check_dir, check_config);
     if (*keys_init) return heli::init_keys(keys_dir, keys_days);
+    if (*export_cmd) return heli::export_wide(export_dir, export_file);
     const heli::Config c = load(common);
     if (*config) {
       std::cout << heli::describe_config(c);
@@ -378,6 +392,7 @@ int main(int argc, char** argv) {
     }
     if (*monitor) {
       monitor_options.live = !quiet;
+      monitor_options.log_time = monitor_log_time == "sim" ? heli::LogTime::sim : heli::LogTime::wall;
       monitor_options.wait_for_topics = split(wait_topics);
       if (const std::string why = heli::unknown_topic(monitor_options.wait_for_topics); !why.empty())
         return refuse("--wait-for-topics " + wait_topics, why);

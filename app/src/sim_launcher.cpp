@@ -473,7 +473,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       children.push_back({"standby", with({"controller"}, {"--wait-setpoints", "--standby", "--stay"}), sim_exit::standby_failed});
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
-  children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet"}), 14});
+  children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet", "--log-time", options.log_time}), 14});
   if (const std::string why = fault_problem(options); !why.empty()) {
     log->error("{}", why);
     return sim_exit::bad_input;

@@ -35,6 +35,7 @@ struct SimOptions {
   double speed = 1.0;        // virtual board: board time per wall time
   std::vector<Fault> faults;
   bool standby = false;      // a hot-standby controller beside the primary (MPC on the host)
+  std::string log_time = "wall";  // of the recording's MCAP messages: wall or sim (heli monitor --log-time)
 };
 
 // The exit codes of `heli sim` (README and `heli sim --help` list the same).

@@ -1,6 +1,9 @@
 #include "heli/monitor/csv_format.hpp"
 
 #include <iomanip>
+#include <sstream>
+
+#include "heli/common/topics.hpp"
 
 namespace heli {
 namespace {
@@ -88,6 +91,46 @@ void write_csv_row(std::ostream& o, const msg::LinkStatus& m) {
 void write_csv_header(std::ostream& o, const msg::SetPoint&) { o << "stamp,theta,psi,index,count\n"; }
 void write_csv_row(std::ostream& o, const msg::SetPoint& m) {
   Row(o) << m.stamp() << m.theta() << m.psi() << m.index() << m.count();
+}
+
+std::string csv_unit(const std::string& c) {
+  const auto starts = [&](const char* p) { return c.rfind(p, 0) == 0; };
+  if (c == "k") return "sample";
+  if (c == "epoch") return "id of a plant start or board arming";
+  if (c == "stamp") return "s (run time)";
+  if (c == "theta_dot" || c == "psi_dot" || c == "xi_2" || c == "xi_3") return "rad/s";
+  if (c == "theta" || c == "psi" || starts("innovation_") || starts("setpoint_") || c == "xi_0" || c == "xi_1" ||
+      c == "xi_4" || c == "xi_5")
+    return "rad";
+  if (starts("du_")) return "%/sample";
+  if (starts("vm_") || starts("u_applied_") || starts("u_prev_")) return "%";
+  if (c == "solve_time" || c == "command_latency") return "s";
+  if (c == "qp_status") return "0 optimal, 1 iteration limit, 2 infeasible, 3 not configured";
+  if (c == "held" || c == "failsafe" || c == "connected") return "0 no, 1 yes";
+  if (c == "controller") return "1 primary, 2 hot standby (plant_truth: 0 none yet)";
+  if (c == "board_state") return "0 disarmed, 1 armed, 2 running, 3 failsafe";
+  if (c == "board_mode") return "0 host control, 1 on-board MPC, 2 motor test";
+  if (c == "board_fault") return "0 none, 1 link lost, 2 not finite, 3 solver, 4 host disarm, 5 watchdog";
+  if (c == "cost") return "QP cost (dimensionless)";
+  return "count";
+}
+
+std::string csv_units_yaml() {
+  std::ostringstream out;
+  out << "# Units of the CSV columns of this folder (heli monitor --record), per file and column.\n";
+  topics::for_each_data_topic([&](auto topic) {
+    using T = typename decltype(topic)::type;
+    const std::string name = topics::Traits<T>::name;
+    std::ostringstream header;
+    write_csv_header(header, T{});
+    std::istringstream columns(header.str());
+    out << name.substr(name.find('/') + 1) << ".csv:\n";
+    for (std::string column; std::getline(columns, column, ',');) {
+      if (!column.empty() && column.back() == '\n') column.pop_back();
+      out << "  " << column << ": \"" << csv_unit(column) << "\"\n";
+    }
+  });
+  return out.str();
 }
 
 }  // namespace heli

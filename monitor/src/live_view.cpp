@@ -45,6 +45,30 @@ bool LiveView::quit_requested() {
   return false;
 }
 
+std::vector<std::string> fold(const std::string& head, const std::string& text, std::size_t width) {
+  // Folds `text` after `head` at spaces so that no line is wider than `width`; the continuation
+  // lines are indented like the first (or by 4 when the head leaves too little room).
+  const std::size_t indent = head.size() + 20 <= width ? head.size() : 4;
+  std::vector<std::string> out;
+  std::string current = head;
+  std::size_t at = 0;
+  while (at < text.size()) {
+    std::size_t end = text.find(' ', at);
+    if (end == std::string::npos) end = text.size();
+    const std::string word = text.substr(at, end - at);
+    at = end + 1;
+    const bool fresh = current.size() <= indent || current == head;
+    if (!fresh && current.size() + 1 + word.size() > width) {
+      out.push_back(current);
+      current = std::string(indent, ' ');
+    }
+    if (!(current.size() <= indent || current == head)) current += ' ';
+    current += word;
+  }
+  out.push_back(current);
+  return out;
+}
+
 void LiveView::draw(const std::vector<TopicRow>& rows, const LiveSummary& s) {
   int width = 200;
   winsize w{};
@@ -67,13 +91,22 @@ void LiveView::draw(const std::vector<TopicRow>& rows, const LiveSummary& s) {
   for (const TopicRow& r : rows) {
     std::snprintf(buf, sizeof buf, "%-24s %4d %4d %6.1f Hz %7ld  ", r.topic.c_str(), r.writers, r.readers, r.rate,
                   r.deadline_misses);
-    line(buf + r.latest);
+    for (const std::string& l : fold(buf, r.latest, std::size_t(width))) line(l);
   }
   line("");
-  for (const std::string& n : s.nodes) line("node " + n);
-  if (!s.controller.empty()) line("controller: " + s.controller);
-  if (!s.estimator.empty()) line("estimator:  " + s.estimator);
-  if (!s.link.empty()) line("link:       " + s.link);
+  for (const char* legend : {"pub: matched writers   sub: readers on the domain (this monitor not counted)",
+                             "rate: samples/s over the last second   late: gaps longer than the writer's deadline (the "
+                             "consumer's failsafe timeout) since the start",
+                             "latest: the newest sample (heli/setpoint: the set-point in force and the schedule)"})
+    for (const std::string& l : fold("", legend, std::size_t(width))) line(l);
+  line("");
+  const auto folded = [&](const std::string& head, const std::string& text) {
+    for (const std::string& l : fold(head, text, std::size_t(width))) line(l);
+  };
+  for (const std::string& n : s.nodes) folded("node ", n);
+  if (!s.controller.empty()) folded("controller: ", s.controller);
+  if (!s.estimator.empty()) folded("estimator:  ", s.estimator);
+  if (!s.link.empty()) folded("link:       ", s.link);
   if (interactive_) out = "\x1b[H" + out + "\x1b[J";
   std::fwrite(out.data(), 1, out.size(), stdout);
   std::fflush(stdout);

@@ -20,7 +20,11 @@ enum Op : std::uint8_t {
   kChunk = 0x06,
   kMessageIndex = 0x07,
   kChunkIndex = 0x08,
+  kAttachment = 0x09,
+  kAttachmentIndex = 0x0A,
   kStatistics = 0x0B,
+  kMetadata = 0x0C,
+  kMetadataIndex = 0x0D,
   kSummaryOffset = 0x0E,
   kDataEnd = 0x0F,
 };
@@ -181,6 +185,47 @@ void McapWriter::write_message(std::uint16_t channel_id, std::uint64_t log_time,
   if (chunk_.size() >= options_.chunk_bytes) close_chunk();
 }
 
+void McapWriter::write_attachment(const std::string& name, const std::string& media_type, const std::string& data,
+                                  std::uint64_t log_time, std::uint64_t create_time) {
+  if (finished_) throw std::runtime_error("MCAP file " + path_ + " already finished");
+  close_chunk();  // attachments stand outside chunks
+  std::vector<std::uint8_t> out;
+  Bytes b{out};
+  const std::size_t r = b.begin(kAttachment);
+  b.u64(log_time);
+  b.u64(create_time);
+  b.str(name);
+  b.str(media_type);
+  b.u64(data.size());
+  b.raw(reinterpret_cast<const std::uint8_t*>(data.data()), data.size());
+  b.u32(crc32_update(0, out.data() + r + 8, out.size() - r - 8));  // over every field before it
+  b.end(r);
+  attachment_indexes_.push_back({offset_, out.size(), log_time, create_time, data.size(), name, media_type});
+  emit(out);
+  std::fflush(file_);
+  check_io();
+}
+
+void McapWriter::write_metadata(const std::string& name, const std::map<std::string, std::string>& entries) {
+  if (finished_) throw std::runtime_error("MCAP file " + path_ + " already finished");
+  close_chunk();
+  std::vector<std::uint8_t> out;
+  Bytes b{out};
+  const std::size_t r = b.begin(kMetadata);
+  b.str(name);
+  const std::size_t a = b.begin_array();
+  for (const auto& [key, value] : entries) {
+    b.str(key);
+    b.str(value);
+  }
+  b.close(a);
+  b.end(r);
+  metadata_indexes_.push_back({offset_, out.size(), name});
+  emit(out);
+  std::fflush(file_);
+  check_io();
+}
+
 void McapWriter::poll() {
   if (chunk_.empty()) return;
   const double age = std::chrono::duration<double>(std::chrono::steady_clock::now() - chunk_opened_).count();
@@ -272,8 +317,8 @@ void McapWriter::finish() {
     b.u64(message_count_);
     b.u16(schema_count);
     b.u32(channel_count);
-    b.u32(0);  // attachments
-    b.u32(0);  // metadata
+    b.u32(std::uint32_t(attachment_indexes_.size()));
+    b.u32(std::uint32_t(metadata_indexes_.size()));
     b.u32(std::uint32_t(chunk_indexes_.size()));
     b.u64(message_count_ > 0 ? start_time_ : 0);
     b.u64(message_count_ > 0 ? end_time_ : 0);
@@ -307,6 +352,28 @@ void McapWriter::finish() {
     b.end(r);
   }
   group(kChunkIndex, from);
+  from = out.size();
+  for (const AttachmentIndex& a : attachment_indexes_) {
+    const std::size_t r = b.begin(kAttachmentIndex);
+    b.u64(a.offset);
+    b.u64(a.length);
+    b.u64(a.log_time);
+    b.u64(a.create_time);
+    b.u64(a.data_size);
+    b.str(a.name);
+    b.str(a.media_type);
+    b.end(r);
+  }
+  group(kAttachmentIndex, from);
+  from = out.size();
+  for (const MetadataIndex& m : metadata_indexes_) {
+    const std::size_t r = b.begin(kMetadataIndex);
+    b.u64(m.offset);
+    b.u64(m.length);
+    b.str(m.name);
+    b.end(r);
+  }
+  group(kMetadataIndex, from);
   const std::uint64_t summary_offset_start = offset_ + out.size();
   for (const Group& g : groups) {
     const std::size_t r = b.begin(kSummaryOffset);

@@ -5,6 +5,8 @@
 #include <deque>
 #include <filesystem>
 #include <functional>
+#include <map>
+#include <type_traits>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -43,6 +45,22 @@ std::string mcap_path_of(const std::string& record, bool append) {
   return path;
 }
 
+std::uint64_t ns_since_1970(std::chrono::system_clock::time_point t) {
+  return std::uint64_t(std::chrono::duration_cast<std::chrono::nanoseconds>(t.time_since_epoch()).count());
+}
+
+// A sample's reception now, and its writer's send time.
+Received received(const fdds::SampleInfo& info, double start) {
+  const auto& sent = info.source_timestamp;
+  return {wall_seconds() - start, ns_since_1970(std::chrono::system_clock::now()),
+          std::uint64_t(sent.seconds()) * 1000000000u + sent.nanosec()};
+}
+
+template <class T, class = void>
+struct HasK : std::false_type {};
+template <class T>
+struct HasK<T, std::void_t<decltype(std::declval<const T&>().k())>> : std::true_type {};
+
 // The part of a monitored topic that does not depend on its type.
 class Channel {
  public:
@@ -52,10 +70,12 @@ class Channel {
   virtual int poll(double deadline) = 0;
   virtual int writers() const = 0;
   virtual std::string latest() const = 0;
+  // "k=N, t=S s" of the newest sample (types with k and a stamp), else empty.
+  virtual std::string progress() const = 0;
   virtual const char* name() const = 0;
   virtual void flush() = 0;
   // Also writes every sample to `mcap` (receive times in s since `start`, for types without a stamp).
-  virtual void record_to(McapWriter& mcap, double start) = 0;
+  virtual void record_to(McapWriter& mcap, double start, LogTime log_time) = 0;
   long total = 0;
   long counted_at_last_report = 0;
   long deadline_misses = 0;
@@ -98,7 +118,7 @@ class TypedChannel : public Channel {
       last_sent_ = sent;
       has_sample_ = true;
       if (!path_.empty()) record(sample_);
-      if (mcap_) mcap_->write(sample_, wall_seconds() - mcap_start_);
+      if (mcap_) mcap_->write(sample_, received(info, mcap_start_));
       if (observe) observe(sample_);
     }
     total += n;
@@ -115,8 +135,8 @@ class TypedChannel : public Channel {
     if (!csv_) throw std::runtime_error("cannot write " + path_);
     pending_.clear();
   }
-  void record_to(McapWriter& mcap, double start) override {
-    mcap_ = std::make_unique<McapTopic<T>>(mcap);
+  void record_to(McapWriter& mcap, double start, LogTime log_time) override {
+    mcap_ = std::make_unique<McapTopic<T>>(mcap, log_time);
     mcap_start_ = start;
   }
 
@@ -141,6 +161,16 @@ class TypedChannel : public Channel {
       return;
     }
     pending_ += row.str();
+  }
+
+  std::string progress() const override {
+    if constexpr (HasStamp<T>::value && HasK<T>::value) {
+      if (!has_sample_) return "";
+      char text[64];
+      std::snprintf(text, sizeof text, "k=%u, t=%.2f s", unsigned(sample_.k()), sample_.stamp());
+      return text;
+    }
+    return "";
   }
 
   // "field=value ..." of the latest sample, from its CSV layout.
@@ -177,10 +207,11 @@ class TypedChannel : public Channel {
 // heli/node_state into the MCAP file only (it has no CSV layout and no row in the table).
 class NodeStateRecorder {
  public:
-  NodeStateRecorder(Participant& dds, McapWriter& mcap, double start)
-      : reader_(dds.reader<msg::NodeState>(ReaderHistory::all)), topic_(mcap), start_(start) {}
+  NodeStateRecorder(Participant& dds, McapWriter& mcap, double start, LogTime log_time)
+      : reader_(dds.reader<msg::NodeState>(ReaderHistory::all)), topic_(mcap, log_time), start_(start) {}
   void poll() {
-    while (reader_.take(sample_)) topic_.write(sample_, wall_seconds() - start_);
+    fdds::SampleInfo info;
+    while (reader_.take(sample_, info)) topic_.write(sample_, received(info, start_));
   }
 
  private:
@@ -208,6 +239,11 @@ class MonitorNode {
                     e.innovation_theta(), e.innovation_psi(), e.theta_dot(), e.psi_dot());
       estimator_line_ = text;
     };
+    channel<msg::Measurement>().observe = [this](const msg::Measurement& m) { run_time_ = m.stamp(); };
+    channel<msg::ActuatorCommand>().observe = [this](const msg::ActuatorCommand& c) {
+      commanded_ = true;
+      commanded_setpoint_ = {c.setpoint()[0], c.setpoint()[1]};
+    };
     channel<msg::ControllerStatus>().observe = [this](const msg::ControllerStatus& s) {
       solve_times_[solve_count_++ % solve_times_.size()] = s.solve_time();
       ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
@@ -226,9 +262,12 @@ class MonitorNode {
       if (!parent.empty()) std::filesystem::create_directories(parent);
       const double start = wall_seconds();
       mcap_ = std::make_unique<McapWriter>(mcap);
-      for (auto& c : channels_) c->record_to(*mcap_, start);
-      node_states_ = std::make_unique<NodeStateRecorder>(node_.dds, *mcap_, start);
+      describe_recording();
+      for (auto& c : channels_) c->record_to(*mcap_, start, options.log_time);
+      node_states_ = std::make_unique<NodeStateRecorder>(node_.dds, *mcap_, start, options.log_time);
     }
+    if (const std::string dir = csv_dir_of(options.record_dir); !dir.empty()) std::ofstream(dir + "/units.yaml") << csv_units_yaml();
+    channel<msg::SetPoint>().observe = [this](const msg::SetPoint& s) { setpoints_.push_back(s); };
   }
 
   int run() {
@@ -297,9 +336,44 @@ class MonitorNode {
     return n;
   }
 
+  // The recording says what it is: a Metadata record "heli" (how to read its times, what recorded
+  // it) and the effective config as an attachment; the scenario too when the run folder has it
+  // (heli sim writes it there first), else the set-points received, at the end.
+  void describe_recording() {
+    const char* log_time = options_.log_time == LogTime::wall ? "wall" : "sim";
+    mcap_->write_metadata("heli", {{"log_time", log_time},
+                                   {"log_time_meaning", options_.log_time == LogTime::wall
+                                                            ? "log_time: wall clock at the recorder (ns since 1970); "
+                                                              "publish_time: the writer's send time; run time: stamp"
+                                                            : "log_time = publish_time = stamp (run time, s -> ns)"},
+                                   {"domain", std::to_string(config_.dds.domain)},
+                                   {"recorder", "heli monitor --record " + options_.record_dir}});
+    const std::uint64_t now = ns_since_1970(std::chrono::system_clock::now());
+    mcap_->write_attachment("config.yaml", "application/yaml", describe_config(config_), now, now);
+    const std::string scenario = csv_dir_of(options_.record_dir) + "/scenario.yaml";
+    if (csv_dir_of(options_.record_dir).empty() || !std::filesystem::exists(scenario)) return;
+    std::ifstream in(scenario);
+    std::stringstream text;
+    text << in.rdbuf();
+    mcap_->write_attachment("scenario.yaml", "application/yaml", text.str(), now, now);
+    scenario_attached_ = true;
+  }
+
+  // The set-points received, as a scenario file (hand-sent ones, stamped 0 when "at once", too).
+  void attach_received_setpoints() {
+    if (scenario_attached_ || setpoints_.empty()) return;
+    std::ostringstream y;
+    y.precision(17);
+    y << "# the set-points heli/setpoint carried during the recording\nsetpoints:\n";
+    for (const msg::SetPoint& s : setpoints_) y << "  - {t: " << s.stamp() << ", theta: " << s.theta() << ", psi: " << s.psi() << "}\n";
+    const std::uint64_t now = ns_since_1970(std::chrono::system_clock::now());
+    mcap_->write_attachment("scenario.yaml", "application/yaml", y.str(), now, now);
+  }
+
   void finish_mcap() {
     if (!mcap_) return;
     node_states_->poll();
+    attach_received_setpoints();
     mcap_->finish();
     node_.log->info("wrote {}: {} messages in {} chunks", mcap_->path(), mcap_->message_count(), mcap_->chunk_count());
   }
@@ -312,13 +386,59 @@ class MonitorNode {
                       c->deadline_misses, c->latest()});
       c->counted_at_last_report = c->total;
     }
+    for (TopicRow& r : rows)
+      if (r.topic == topics::Traits<msg::SetPoint>::name) r.latest = setpoint_line();
     LiveSummary summary;
     summary.domain = config_.dds.domain;
-    summary.nodes = node_.peers.describe();
+    summary.nodes = node_lines();
     summary.controller = controller_line();
     summary.estimator = estimator_line_;
     summary.link = link_line_;
     live_->draw(rows, summary);
+  }
+
+  // The set-point in force (the controller's, from its newest command; without host commands the
+  // schedule's entry in force at the newest measurement's time) and what the schedule holds next.
+  std::string setpoint_line() const {
+    if (setpoints_.empty()) return "-";
+    double theta = 0, psi = 0, from = -1;
+    const msg::SetPoint* next = nullptr;
+    for (const msg::SetPoint& sp : setpoints_) {
+      if (sp.stamp() <= run_time_ && sp.stamp() >= from) {
+        from = sp.stamp();
+        theta = sp.theta();
+        psi = sp.psi();
+      }
+      if (sp.stamp() > run_time_ && (!next || sp.stamp() < next->stamp())) next = &sp;
+    }
+    if (commanded_) {
+      theta = commanded_setpoint_[0];
+      psi = commanded_setpoint_[1];
+    }
+    char text[256];
+    int n = std::snprintf(text, sizeof text, "in force theta=%.4f psi=%.4f rad (%s); %zu received", theta, psi,
+                          commanded_ ? "the controller's" : "schedule", setpoints_.size());
+    if (next)
+      std::snprintf(text + n, sizeof text - std::size_t(n), ", next at t=%.2f s: theta=%.4f psi=%.4f", next->stamp(),
+                    next->theta(), next->psi());
+    return text;
+  }
+
+  // Each node's state and reason, and how far its stream has got (a node's reason changes only
+  // with its state; the k shows it is alive).
+  std::vector<std::string> node_lines() {
+    static const std::map<std::string, std::string> stream_of = {{"plant", topics::Traits<msg::Measurement>::name},
+                                                                 {"gateway", topics::Traits<msg::Measurement>::name},
+                                                                 {"estimator", topics::Traits<msg::StateEstimate>::name},
+                                                                 {"controller", topics::Traits<msg::ActuatorCommand>::name}};
+    std::vector<std::string> lines = node_.peers.describe();
+    for (std::string& line : lines) {
+      auto it = stream_of.find(line.substr(0, line.find(':')));
+      if (it == stream_of.end()) continue;
+      for (const auto& c : channels_)
+        if (it->second == c->name() && !c->progress().empty()) line += "; now " + c->progress();
+    }
+    return lines;
   }
 
   // Solve-time statistics over the last samples, and how the QPs ended.
@@ -350,6 +470,11 @@ class MonitorNode {
   std::size_t solve_count_ = 0;
   long qp_status_counts_[4] = {};
   std::string estimator_line_, link_line_;
+  std::vector<msg::SetPoint> setpoints_;
+  double run_time_ = 0;  // s, of the newest measurement
+  bool commanded_ = false;
+  std::array<double, 2> commanded_setpoint_{};
+  bool scenario_attached_ = false;
   std::unique_ptr<LiveView> live_;
   NodeContext node_;
   std::unique_ptr<McapWriter> mcap_;  // before the channels, which write to it

@@ -8,7 +8,12 @@
 // in the file (found by walking the top-level records) must be read, and at least --min-chunks.
 // Either way every channel must have an omgidl schema and cdr messages, and every message is
 // decoded with @foxglove/omgidl-serialization's MessageReader from its channel's schema; types with
-// a `stamp` must have log_time = stamp in ns. With CSV_DIR (the CSV files of the same run), each
+// a `stamp` must have log_time = stamp in ns when the file's "heli" Metadata record says
+// log_time "sim"; with "wall" (the default) log and publish times are wall-clock ns since 1970 of
+// this decade, the publish time (the writer's send) at most 1 s after the log time (reception).
+// The file must hold a config.yaml attachment, and each --attachment NAME; an attachment whose name
+// is a file of CSV_DIR (config.yaml, scenario.yaml of heli sim) must hold that file's text when
+// the MCAP file is in CSV_DIR (the same recording). With CSV_DIR (the CSV files of the same run), each
 // channel's messages are compared with <topic without heli/>.csv: row counts equal (for a
 // truncated file: no more messages than rows) and every column equal to 1e-12.
 // --covers T (a recorder killed at T + 1 s): every loop topic in the file holds every sample k from
@@ -21,13 +26,14 @@ import { parseIDL } from "@foxglove/omgidl-parser";
 import { MessageReader } from "@foxglove/omgidl-serialization";
 
 const args = process.argv.slice(2);
-const flags = { stream: false, minChunks: 1, minMessages: 1, covers: undefined };
+const flags = { stream: false, minChunks: 1, minMessages: 1, covers: undefined, attachments: ["config.yaml"] };
 const positional = [];
 for (let i = 0; i < args.length; ++i) {
   if (args[i] === "--stream") flags.stream = true;
   else if (args[i] === "--min-chunks") flags.minChunks = Number(args[++i]);
   else if (args[i] === "--min-messages") flags.minMessages = Number(args[++i]);
   else if (args[i] === "--covers") flags.covers = Number(args[++i]);
+  else if (args[i] === "--attachment") flags.attachments.push(args[++i]);
   else positional.push(args[i]);
 }
 if (positional.length < 1) {
@@ -77,6 +83,29 @@ function checkChannel(channel, schema) {
   }
 }
 
+// How the file says its times are to be read, and what it has attached (written before any chunk,
+// so a truncated file has them too).
+let logTimeMode;
+const attachmentNames = [];
+function describeRecording(records) {
+  for (const r of records) {
+    if (r.type === "Metadata" && r.name === "heli") logTimeMode = r.metadata.get("log_time");
+    if (r.type === "Attachment") {
+      attachmentNames.push(r.name);
+      const text = new TextDecoder().decode(r.data);
+      if (r.name.endsWith(".yaml") && text.trim().length === 0) fail(`attachment ${r.name} is empty`);
+      // The copy in the run folder the file was recorded in (heli sim writes config.yaml and
+      // scenario.yaml there): the same text.
+      const own = csvDir && path.resolve(path.dirname(file)) === path.resolve(csvDir);
+      const copy = own ? path.join(csvDir, r.name) : "";
+      if (copy && fs.existsSync(copy) && fs.readFileSync(copy, "utf8") !== text) fail(`attachment ${r.name} differs from ${copy}`);
+    }
+  }
+  if (logTimeMode !== "sim" && logTimeMode !== "wall") fail(`no "heli" Metadata record with log_time sim or wall (${logTimeMode})`);
+  for (const name of flags.attachments) if (!attachmentNames.includes(name)) fail(`no attachment ${name} (has: ${attachmentNames})`);
+}
+const WALL_MIN = 1577836800n * 1000000000n, WALL_MAX = 4102444800n * 1000000000n;  // 2020 .. 2100
+
 // Decoded messages per channel id: [{sequence, logTime, value}].
 const decoded = new Map();
 function takeMessage(m, channelsById) {
@@ -90,12 +119,18 @@ function takeMessage(m, channelsById) {
   } catch (e) {
     return fail(`${channel.topic}: message ${m.sequence} does not decode: ${e.message}`);
   }
-  if (typeof value.stamp === "number") {
-    const ns = BigInt(Math.round(Math.max(0, value.stamp) * 1e9));
-    const d = m.logTime > ns ? m.logTime - ns : ns - m.logTime;
-    if (d > 1n) fail(`${channel.topic}: message ${m.sequence} log_time ${m.logTime} != stamp ${value.stamp} s`);
+  if (logTimeMode === "wall") {
+    if (m.logTime < WALL_MIN || m.logTime > WALL_MAX) fail(`${channel.topic}: message ${m.sequence} log_time ${m.logTime} is no wall time`);
+    if (m.publishTime < WALL_MIN || m.publishTime > m.logTime + 1000000000n)
+      fail(`${channel.topic}: message ${m.sequence} publish_time ${m.publishTime} is not the writer's send time`);
+  } else {
+    if (typeof value.stamp === "number") {
+      const ns = BigInt(Math.round(Math.max(0, value.stamp) * 1e9));
+      const d = m.logTime > ns ? m.logTime - ns : ns - m.logTime;
+      if (d > 1n) fail(`${channel.topic}: message ${m.sequence} log_time ${m.logTime} != stamp ${value.stamp} s`);
+    }
+    if (m.publishTime !== m.logTime) fail(`${channel.topic}: message ${m.sequence} publish_time != log_time`);
   }
-  if (m.publishTime !== m.logTime) fail(`${channel.topic}: message ${m.sequence} publish_time != log_time`);
   if (!decoded.has(m.channelId)) decoded.set(m.channelId, []);
   decoded.get(m.channelId).push({ sequence: m.sequence, logTime: m.logTime, value });
 }
@@ -126,6 +161,7 @@ function streamRead() {
   return { reader, channels, schemas, chunks, records, done: reader.done() };
 }
 
+describeRecording(streamRead().records);
 if (flags.stream) {
   const s = streamRead();
   channelsById = s.channels;
@@ -155,6 +191,10 @@ if (flags.stream) {
     chunkCount = reader.chunkIndexes.length;
     complete = true;
     if (!statistics) fail("no Statistics record");
+    const indexed = reader.attachmentIndexes.map((a) => a.name).sort().join(",");
+    if (indexed !== [...attachmentNames].sort().join(",")) fail(`attachment indexes list ${indexed}, the file holds ${attachmentNames}`);
+    if (!reader.metadataIndexes.some((m) => m.name === "heli")) fail("no Metadata Index for the heli metadata");
+    if (statistics && statistics.attachmentCount !== attachmentNames.length) fail(`statistics: ${statistics.attachmentCount} attachments`);
     for (const c of reader.channelsById.values()) checkChannel(c, reader.schemasById.get(c.schemaId));
     for await (const m of reader.readMessages({ validateCrcs: true })) takeMessage(m, channelsById);
     if (statistics) {
@@ -266,6 +306,7 @@ if (total < flags.minMessages) fail(`only ${total} messages (expected at least $
 
 console.log(`${file}: ${complete ? "complete" : "truncated"}, ${chunkCount} chunks, ${channelsById.size} channels, ${total} messages` +
   (flags.stream ? " (McapStreamReader)" : " (McapIndexedReader + McapStreamReader)"));
+console.log(`  log_time ${logTimeMode}; attachments: ${attachmentNames.join(", ")}`);
 for (const line of summary) console.log(line);
 if (failures.length > 0) {
   console.log(`FAILED: ${failures.length} problem(s)`);

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <ostream>
+#include <string>
 
 #include "heli.h"
 
@@ -24,5 +25,10 @@ void write_csv_header(std::ostream& out, const msg::LinkStatus&);
 void write_csv_row(std::ostream& out, const msg::LinkStatus& m);
 void write_csv_header(std::ostream& out, const msg::SetPoint&);
 void write_csv_row(std::ostream& out, const msg::SetPoint& m);
+
+// The unit (or meaning, for counters and enums) of a CSV column, by its name.
+std::string csv_unit(const std::string& column);
+// units.yaml, the sidecar of a recorded folder: per CSV file, each column's unit.
+std::string csv_units_yaml();
 
 }  // namespace heli

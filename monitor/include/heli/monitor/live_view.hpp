@@ -23,6 +23,10 @@ struct LiveSummary {
   std::string link;                // gateway link status, empty without a gateway
 };
 
+// `head` then `text`, folded at spaces into lines of at most `width` characters (a word longer
+// than a line stands alone on its line).
+std::vector<std::string> fold(const std::string& head, const std::string& text, std::size_t width);
+
 class LiveView {
  public:
   LiveView();   // a terminal gets the alternate screen, no cursor, and raw keyboard input

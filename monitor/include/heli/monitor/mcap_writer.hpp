@@ -49,6 +49,12 @@ class McapWriter {
   // Times in ns. Throws std::runtime_error if the file cannot be written.
   void write_message(std::uint16_t channel_id, std::uint64_t log_time, std::uint64_t publish_time,
                      const std::uint8_t* data, std::size_t size);
+  // An Attachment record (a file: the run's config.yaml, say), written outside chunks, and listed
+  // in the summary. Times in ns.
+  void write_attachment(const std::string& name, const std::string& media_type, const std::string& data,
+                        std::uint64_t log_time, std::uint64_t create_time);
+  // A Metadata record: named key/value strings, listed in the summary.
+  void write_metadata(const std::string& name, const std::map<std::string, std::string>& entries);
   // Writes the open chunk if it is older than chunk_seconds; call it regularly.
   void poll();
   // Writes the open chunk (if any) and flushes the file.
@@ -72,6 +78,14 @@ class McapWriter {
     bool written = false;
     std::uint32_t sequence = 0;
     std::uint64_t count = 0;
+  };
+  struct AttachmentIndex {
+    std::uint64_t offset, length, log_time, create_time, data_size;
+    std::string name, media_type;
+  };
+  struct MetadataIndex {
+    std::uint64_t offset, length;
+    std::string name;
   };
   struct ChunkIndex {
     std::uint64_t start_time, end_time, offset, length, index_length, size;
@@ -97,6 +111,8 @@ class McapWriter {
   std::chrono::steady_clock::time_point chunk_opened_;
   // Totals.
   std::vector<ChunkIndex> chunk_indexes_;
+  std::vector<AttachmentIndex> attachment_indexes_;
+  std::vector<MetadataIndex> metadata_indexes_;
   std::uint64_t message_count_ = 0, start_time_ = 0, end_time_ = 0;
 };
 
@@ -106,21 +122,39 @@ struct HasStamp : std::false_type {};
 template <class T>
 struct HasStamp<T, std::void_t<decltype(std::declval<const T&>().stamp())>> : std::true_type {};
 
+// What an MCAP message's log_time and publish_time are: `wall` (the default) the wall clock
+// (ns since 1970) when the recorder received the sample and when its writer sent it, so live and
+// recorded timelines line up; `sim` the run's time of the sample's `stamp` (s -> ns) for both.
+// Either way the run's time stays in the message (`stamp`).
+enum class LogTime { wall, sim };
+
+// When a sample was received: s since the recording started, and the wall clocks (ns since 1970)
+// of its reception and of its writer's send (DDS source timestamp).
+struct Received {
+  double since_start = 0;
+  std::uint64_t wall_ns = 0, source_ns = 0;
+};
+
 // A topic of the heli system on an McapWriter: schema "omgidl" (the type's registered name,
 // idl/heli.idl as data), message encoding "cdr" (the bytes DDS puts on the wire).
 template <class T>
 class McapTopic {
  public:
-  explicit McapTopic(McapWriter& writer)
+  McapTopic(McapWriter& writer, LogTime log_time)
       : writer_(writer),
         channel_(writer.add_channel(writer.add_schema(type_name<T>(), "omgidl", heli_idl_text()),
-                                    topics::Traits<T>::name, "cdr")) {}
+                                    topics::Traits<T>::name, "cdr")),
+        log_time_(log_time) {}
 
-  // log_time = publish_time = the sample's stamp if it has one, else `receive_time` (s).
+  // In sim time, a type without a stamp uses the time since the recording started.
   // False if the sample could not be serialized.
-  bool write(const T& sample, double receive_time) {
+  bool write(const T& sample, const Received& received) {
     if (!cdr_bytes(sample, bytes_)) return false;
-    double t = receive_time;
+    if (log_time_ == LogTime::wall) {
+      writer_.write_message(channel_, received.wall_ns, received.source_ns, bytes_.data(), bytes_.size());
+      return true;
+    }
+    double t = received.since_start;
     if constexpr (HasStamp<T>::value) t = sample.stamp();
     const std::uint64_t ns = std::isfinite(t) && t > 0 ? std::uint64_t(std::llround(t * 1e9)) : 0;
     writer_.write_message(channel_, ns, ns, bytes_.data(), bytes_.size());
@@ -130,6 +164,7 @@ class McapTopic {
  private:
   McapWriter& writer_;
   std::uint16_t channel_;
+  LogTime log_time_;
   std::vector<std::uint8_t> bytes_;
 };
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "heli/config/config.hpp"
+#include "heli/monitor/mcap_writer.hpp"
 
 namespace heli {
 
@@ -18,6 +19,7 @@ struct MonitorOptions {
                                              // (names without "heli/", e.g. "measurement")
   double startup_timeout = 30;    // s, for wait_for_writers
   bool append = false;            // continue the CSVs of record_dir; MCAP into the first free run-N.mcap
+  LogTime log_time = LogTime::wall;  // of the MCAP messages
 };
 
 int run_monitor_node(const Config& config, const MonitorOptions& options);
