@@ -100,6 +100,12 @@ TEST(Report, ExportMergesTheCsvFilesOnOneTimeColumnAndUnitsAreBesideThem) {
   EXPECT_NE(units.find("  du_pitch: \"%/sample\"\n"), std::string::npos) << units;
   EXPECT_NE(units.find("  theta_dot: \"rad/s\"\n"), std::string::npos) << units;
 
+  Process unwritable({"export", run, "--wide", dir + "/no-such-folder/wide.csv"}, dir, "unwritable");
+  ASSERT_TRUE(unwritable.wait(60));
+  EXPECT_EQ(unwritable.exit_code(), 2);
+  EXPECT_NE(unwritable.err().find("--wide " + dir + "/no-such-folder/wide.csv: cannot write"), std::string::npos)
+      << unwritable.err();
+
   Process empty({"export", dir, "--wide", dir + "/none.csv"}, dir, "empty");
   ASSERT_TRUE(empty.wait(30));
   EXPECT_EQ(empty.exit_code(), 2);
