@@ -140,3 +140,11 @@ add_dependencies(test_report heli)
 # out, with the test that runs it): tests/readme_commands.sh.
 add_test(NAME readme_commands COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR})
 set_tests_properties(readme_commands PROPERTIES TIMEOUT 900)
+
+# Two hosts (network namespaces joined by a veth pair), the plant alone on one: multicast
+# discovery, a discovery server without multicast, and a lossy link (10 % loss, 5 ms delay).
+foreach(mode multicast server lossy)
+  add_test(NAME two_hosts_${mode} COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/two_hosts.sh $<TARGET_FILE:heli>
+                                          ${CMAKE_CURRENT_BINARY_DIR}/two_hosts/${mode} ${mode})
+  set_tests_properties(two_hosts_${mode} PROPERTIES TIMEOUT 240 PASS_REGULAR_EXPRESSION "PASS")
+endforeach()

@@ -376,6 +376,13 @@ std::vector<std::string> loop_topics(bool on_board, bool host_loop) {
   return {"measurement"};
 }
 
+// The config the nodes of a run get: lockstep advances only on each reply, so its loop readers
+// take every sample reliably (topics.hpp).
+Config run_config(Config config, const SimOptions& options) {
+  if (options.rig == Rig::sim && options.lockstep) config.dds.loop_delivery = LoopDelivery::reliable;
+  return config;
+}
+
 }  // namespace
 
 // The nodes run_sim starts for `options`, by their names on heli/node_state.
@@ -480,7 +487,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   }
 
   std::filesystem::create_directories(dir);
-  std::ofstream(config_file) << describe_config(config);
+  std::ofstream(config_file) << describe_config(run_config(config, options));
   write_scenario(scenario_file, scenario);
   const std::string exe = self_executable();
   install_stop_handlers();

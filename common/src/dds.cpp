@@ -5,14 +5,19 @@
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
 #include <fastdds/rtps/attributes/ServerAttributes.h>
+#include <fastdds/rtps/transport/ChainingTransport.h>
+#include <fastdds/rtps/transport/ChainingTransportDescriptor.h>
 #include <fastdds/rtps/transport/UDPv4TransportDescriptor.h>
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 
 #include <algorithm>
 #include <cstdlib>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <thread>
 #include <vector>
 
 namespace heli {
@@ -75,6 +80,13 @@ void offer_liveliness(fdds::LivelinessQosPolicy& liveliness, const QosOptions& o
   liveliness.announcement_period = duration(0.25);
 }
 
+// A loop reader of the newest sample (topics.hpp): best effort unless lockstep asks for every
+// sample. Its writer stays reliable for the recorder, and a reliable writer never resends to a
+// best-effort reader.
+void deliver_loop(fdds::DataReaderQos& qos, LoopDelivery delivery) {
+  if (delivery == LoopDelivery::best_effort) qos.reliability().kind = fdds::BEST_EFFORT_RELIABILITY_QOS;
+}
+
 // A loop topic is keyless (one instance): room for kLoopWriterDepth samples of it, as much as a
 // writer keeps for a reader that lags.
 void keep_loop_samples(fdds::ResourceLimitsQosPolicy& limits) {
@@ -107,6 +119,111 @@ eprosima::fastrtps::rtps::Locator_t udp_locator(const std::string& peer) {
 // monitor and tools).
 constexpr std::uint32_t kPeerParticipants = 12;
 
+namespace rtps = eprosima::fastdds::rtps;
+
+// A lossy, slow network in front of a participant (`faults.*`): each datagram it receives is
+// dropped with probability drop_percent, and the others are handed on delay_ms later, in order,
+// by a thread of its own (a sleep in the receive thread would add up over a burst). Whole
+// datagrams, discovery included, as a real link loses them.
+class FaultyTransport : public rtps::ChainingTransport {
+ public:
+  FaultyTransport(const rtps::ChainingTransportDescriptor& descriptor, const LinkFaults& faults)
+      : ChainingTransport(descriptor), faults_(faults), random_(std::random_device{}()) {
+    if (faults_.delay_ms > 0) delivery_ = std::thread([this] { deliver_delayed(); });
+  }
+  ~FaultyTransport() override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      stopping_ = true;
+      queue_.clear();
+    }
+    wake_.notify_one();
+    if (delivery_.joinable()) delivery_.join();
+  }
+
+  bool send(eprosima::fastrtps::rtps::SenderResource* low, const eprosima::fastrtps::rtps::octet* buffer,
+            std::uint32_t size, eprosima::fastrtps::rtps::LocatorsIterator* begin,
+            eprosima::fastrtps::rtps::LocatorsIterator* end,
+            const std::chrono::steady_clock::time_point& timeout) override {
+    return low->send(buffer, size, begin, end, timeout);
+  }
+
+  void receive(rtps::TransportReceiverInterface* next, const eprosima::fastrtps::rtps::octet* buffer,
+               std::uint32_t size, const eprosima::fastrtps::rtps::Locator_t& local,
+               const eprosima::fastrtps::rtps::Locator_t& remote) override {
+    std::unique_lock<std::mutex> lock(mutex_);
+    if (std::uniform_real_distribution<double>(0, 100)(random_) < faults_.drop_percent) return;
+    if (faults_.delay_ms <= 0) {
+      lock.unlock();
+      next->OnDataReceived(buffer, size, local, remote);
+      return;
+    }
+    const auto due = std::chrono::steady_clock::now() + std::chrono::microseconds(std::int64_t(faults_.delay_ms * 1e3));
+    queue_.push_back({due, next, std::vector<eprosima::fastrtps::rtps::octet>(buffer, buffer + size), local, remote});
+    wake_.notify_one();
+  }
+
+  rtps::TransportDescriptorInterface* get_configuration() override { return low_level_transport_->get_configuration(); }
+
+  // No datagram is handed to a receiver after its channel closed (the receiver goes with it).
+  bool CloseInputChannel(const eprosima::fastrtps::rtps::Locator_t& locator) override {
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      queue_.clear();
+    }
+    return ChainingTransport::CloseInputChannel(locator);
+  }
+
+ private:
+  struct Datagram {
+    std::chrono::steady_clock::time_point due;
+    rtps::TransportReceiverInterface* next;
+    std::vector<eprosima::fastrtps::rtps::octet> bytes;
+    eprosima::fastrtps::rtps::Locator_t local, remote;
+  };
+
+  // Hands each datagram on at its due time, holding the lock so that a channel cannot close
+  // during the hand-over.
+  void deliver_delayed() {
+    std::unique_lock<std::mutex> lock(mutex_);
+    while (!stopping_) {
+      if (queue_.empty()) {
+        wake_.wait(lock);
+        continue;
+      }
+      if (std::chrono::steady_clock::now() < queue_.front().due) {
+        wake_.wait_until(lock, queue_.front().due);
+        continue;
+      }
+      Datagram d = std::move(queue_.front());
+      queue_.pop_front();
+      d.next->OnDataReceived(d.bytes.data(), std::uint32_t(d.bytes.size()), d.local, d.remote);
+    }
+  }
+
+  LinkFaults faults_;
+  std::mt19937 random_;
+  std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<Datagram> queue_;
+  bool stopping_ = false;
+  std::thread delivery_;
+};
+
+struct FaultyTransportDescriptor : rtps::ChainingTransportDescriptor {
+  FaultyTransportDescriptor(std::shared_ptr<rtps::TransportDescriptorInterface> udp, const LinkFaults& f)
+      : ChainingTransportDescriptor(std::move(udp)), faults(f) {}
+  rtps::TransportInterface* create_transport() const override { return new FaultyTransport(*this, faults); }
+  LinkFaults faults;
+};
+
+// The UDP transport as configured, behind the injected faults if there are any.
+std::shared_ptr<rtps::TransportDescriptorInterface> with_faults(std::shared_ptr<rtps::UDPv4TransportDescriptor> udp,
+                                                                const LinkFaults& faults) {
+  if (!faults.any()) return udp;
+  return std::make_shared<FaultyTransportDescriptor>(std::move(udp), faults);
+}
+
 void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
   if (settings.transport == DdsTransport::automatic) return;  // the built-ins
   qos.transport().use_builtin_transports = false;
@@ -120,7 +237,7 @@ void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings
   udp->receiveBufferSize = socket_buffer_bytes();
   udp->interfaceWhiteList = settings.interfaces;
   udp->maxInitialPeersRange = kPeerParticipants;
-  qos.transport().user_transports.push_back(udp);
+  qos.transport().user_transports.push_back(with_faults(udp, settings.faults));
 }
 
 void use_discovery(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
@@ -178,6 +295,7 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
   }
   data_sharing_ = settings.transport != DdsTransport::udp;
   ros2_names_ = settings.ros2_names;
+  loop_delivery_ = settings.loop_delivery;
   const int domain = settings.domain;
   participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
@@ -243,6 +361,7 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
   durable.durable = history == ReaderHistory::record;
   common_qos(qos, qos_class, durable, data_sharing_);
   if (options.accept_volatile) qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
+  if (qos_class == topics::QosClass::loop && history == ReaderHistory::latest) deliver_loop(qos, loop_delivery_);
   return qos;
 }
 

@@ -420,6 +420,17 @@ std::vector<Param> build_params() {
        "true: topics and types named as ROS 2 names them (rt/heli/measurement, heli::msg::dds_::Measurement_), "
        "so `ros2 topic` sees them; every node of a system must agree",
        at<&C::dds, &DdsSettings::ros2_names>},
+      {"dds.loop_delivery", "-", any(),
+       "of the loop readers (measurement, estimate, command): best_effort, the newest sample or none "
+       "(a lost control sample is worth less than the next one); reliable, every sample resent when lost "
+       "(what lockstep needs: `heli sim --lockstep` sets it)",
+       at<&C::dds, &DdsSettings::loop_delivery>, {"best_effort", "reliable"}},
+      {"faults.drop_percent", "%", closed(0, 100),
+       "of the datagrams each node receives, dropped at random (loss injection; needs dds.transport udp)",
+       at<&C::dds, &DdsSettings::faults, &LinkFaults::drop_percent>},
+      {"faults.delay_ms", "ms", closed(0, 1000),
+       "added to every datagram each node receives (delay injection; needs dds.transport udp)",
+       at<&C::dds, &DdsSettings::faults, &LinkFaults::delay_ms>},
   };
   t.insert(t.end(), rest.begin(), rest.end());
   return t;
@@ -453,6 +464,7 @@ const char* section_description(const std::string& section) {
       {"timeouts", "failsafe timeouts"},
       {"run", "the run"},
       {"dds", "Fast DDS"},
+      {"faults", "loss and delay injected on the network, for tests"},
   };
   for (const auto& [name, text] : table)
     if (name == section) return text.c_str();
@@ -547,6 +559,11 @@ const std::vector<Rule>& rules() {
                   " % (from model.*) must lie strictly inside [mpc.u_min, mpc.u_max], else the rig cannot hover";
          }
          return "";
+       }},
+      {"faults.* only with dds.transport udp",
+       [](const Config& c) -> std::string {
+         if (!c.dds.faults.any() || c.dds.transport == DdsTransport::udp) return "";
+         return kv(c, "dds.transport") + ": faults.drop_percent and faults.delay_ms need udp (they act on UDP datagrams)";
        }},
       {"plant.physics_step <= mpc.Ts",
        [](const Config& c) -> std::string {

@@ -15,6 +15,9 @@ namespace {
 
 using topics::NodeStateValue;
 using Mpc = IncrementalMpc<double>;
+static_assert(std::tuple_size_v<std::decay_t<decltype(std::declval<msg::ActuatorCommand&>().plan())>> ==
+                  kInputs * (kMaxControlHorizon - 1),
+              "ActuatorCommand::plan holds u(k+1|k) .. u(k+m-1|k) of the longest control horizon");
 
 class ControllerNode {
  public:
@@ -175,6 +178,22 @@ class ControllerNode {
     u_prev_ = applied.cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
   }
 
+  // The planned inputs u(k+j|k), j = 1..m-1: the QP's increments applied one by one to u(k),
+  // each projected onto the limits as the actuator would (packetized predictive control).
+  void fill_plan(msg::ActuatorCommand& c, const Mpc::Step& step) const {
+    c.plan_length(0);
+    if (step.status != QpStatus::optimal) return;
+    const int m = mpc_.tuning().control_horizon;
+    const auto& du = mpc_.qp().x();
+    Mpc::Input u = step.u;
+    for (int j = 1; j < m; ++j) {
+      u = mpc_.limits().rate_limit(u + du.segment<kInputs>(kInputs * j), u);
+      c.plan()[kInputs * (j - 1)] = u(0);
+      c.plan()[kInputs * (j - 1) + 1] = u(1);
+    }
+    c.plan_length(std::uint8_t(m - 1));
+  }
+
   void publish(const msg::StateEstimate& e, const Mpc::IncrementalState& xi, const Mpc::Output& ysp,
                const Mpc::Step& step, double solve_time) {
     const bool held = step.status != QpStatus::optimal;
@@ -194,6 +213,7 @@ class ControllerNode {
     c.qp_status(static_cast<std::uint8_t>(step.status));
     c.held(held);
     c.controller(std::uint8_t(role_));
+    fill_plan(c, step);
     command_writer_.write(c);
 
     msg::ControllerStatus s;

@@ -1,6 +1,7 @@
 #include "heli/plant/plant_node.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include "heli/common/freshness.hpp"
@@ -66,6 +67,7 @@ class PlantNode {
       publish_measurement(t, x, applied_over_last);
       handle_arm_requests(t);
       const double latency = await_command();
+      if (!commanded_this_sample_) follow_plan();
       check_failsafe(t);
       publish_truth(t, x, latency);
       applied_over_last = advance_one_sample();
@@ -118,6 +120,7 @@ class PlantNode {
                             : armed_           ? published_at_ + config_.command_timeout
                                                : published_at_;
     in_force_at_start_ = command_;
+    commanded_this_sample_ = false;
     double latency = -1;
     for (;;) {
       msg::ActuatorCommand c;
@@ -155,6 +158,8 @@ class PlantNode {
     if (!arbiter_.takes(c.controller(), k_)) return false;  // a standby while the primary lives
     last_command_k_ = c.k();
     last_acceptable_at_ = k_;
+    commanded_this_sample_ = true;
+    keep_plan(c);
     if (!armed_) return true;  // fresh, but the motors stay off until re-armed
     const ActuatorLimits<double>::Input wanted(c.vm_pitch(), c.vm_yaw()),
         before(in_force_at_start_.pitch, in_force_at_start_.yaw);
@@ -164,6 +169,28 @@ class PlantNode {
     command_ = {u(0), u(1)};
     commanded_by_ = c.controller();
     return true;
+  }
+
+  // The command's plan u(k+1|k) .. u(k+m-1|k), kept to fly on while commands are lost.
+  void keep_plan(const msg::ActuatorCommand& c) {
+    plan_length_ = std::min<int>(c.plan_length(), int(c.plan().size()) / kInputs);
+    std::copy(c.plan().begin(), c.plan().end(), plan_.begin());
+  }
+
+  // Packetized predictive control: a sample without a command applies u(j|k) of the plan of
+  // the command in force (k its measurement, j this sample), through the rate limit and the
+  // bounds as any command; once the plan is used up the last input holds, until the command
+  // timeout (check_failsafe) turns the motors off.
+  void follow_plan() {
+    if (!armed_ || last_command_k_ < 0) return;
+    const long j = long(k_) - last_command_k_;
+    if (j < 1 || j > plan_length_) return;
+    const ActuatorLimits<double>::Input planned(plan_[kInputs * (j - 1)], plan_[kInputs * (j - 1) + 1]),
+        before(in_force_at_start_.pitch, in_force_at_start_.yaw);
+    if (!planned.allFinite()) return;
+    const ActuatorLimits<double>::Input u = limits_.rate_limit(planned, before);
+    command_ = {u(0), u(1)};
+    ++planned_;
   }
 
   const char* refusal(const msg::ActuatorCommand& c) const {
@@ -269,6 +296,7 @@ class PlantNode {
       detail += "; measurement->command latency median " + std::to_string(int(at(0.5))) + " us, p99 " +
                 std::to_string(int(at(0.99))) + " us";
     }
+    if (planned_ > 0) detail += "; " + std::to_string(planned_) + " samples flown on a command's plan";
     if (clipped_ + rejected_ > 0)
       detail += "; commands clipped " + std::to_string(clipped_) + ", refused " + std::to_string(rejected_);
     node_.lifecycle.set(NodeStateValue::finished, detail);
@@ -288,7 +316,10 @@ class PlantNode {
   std::uint32_t k_ = 0;              // the plant's own clock, in samples
   std::uint32_t last_acceptable_at_ = 0;  // own k when the last acceptable command arrived
   long last_command_k_ = -1;
-  std::uint32_t clipped_ = 0, rejected_ = 0;
+  std::uint32_t clipped_ = 0, rejected_ = 0, planned_ = 0;
+  bool commanded_this_sample_ = false;
+  std::array<double, kInputs * (kMaxControlHorizon - 1)> plan_{};  // of the command in force
+  int plan_length_ = 0;
   std::uint8_t commanded_by_ = 0;  // ActuatorCommand::controller of the command in force
   bool armed_ = true;
   double start_wall_ = 0, published_at_ = 0;

@@ -271,6 +271,7 @@ class Participant {
   std::map<std::string, fdds::Topic*> topics_;
   bool data_sharing_ = false;
   bool ros2_names_ = false;
+  LoopDelivery loop_delivery_ = LoopDelivery::best_effort;
 };
 
 }  // namespace heli

@@ -14,6 +14,20 @@ enum class DdsTransport {
   shm,        // shared memory only (one host), with data-sharing delivery where the QoS allows it
 };
 
+// How loop readers (measurement, estimate, command at their consumers) take delivery.
+enum class LoopDelivery {
+  best_effort,  // the newest sample or none: a lost control sample is not resent (real time)
+  reliable,     // every sample, resent when lost: lockstep, which advances only on the reply
+};
+
+// Loss and delay injected on every datagram a participant receives (`faults.*`), for tests and
+// for trying a configuration against a bad network. UDP only.
+struct LinkFaults {
+  double drop_percent = 0;  // %, of received datagrams dropped at random
+  double delay_ms = 0;      // ms, added to each received datagram
+  bool any() const { return drop_percent > 0 || delay_ms > 0; }
+};
+
 struct DdsSettings {
   int domain = 0;
   // UDPv4 alone: on these machines loopback UDP beat the shared-memory transport in the
@@ -31,6 +45,8 @@ struct DdsSettings {
 class DdsSettingsError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
+  LoopDelivery loop_delivery = LoopDelivery::best_effort;
+  LinkFaults faults;
 };
 
 // The defaults on `domain`.

@@ -16,15 +16,23 @@
 // | heli/arm_reply         | ArmReply         | plant, gateway -> `heli arm` / `heli disarm`|
 //
 // QoS, and why:
-// - Loop topics (measurement, estimate, command, status, truth): RELIABLE, because lockstep
-//   advances only on the reply and a lost sample would stall a step; on one host this costs
-//   ~40 us a hop (TOOLCHAIN.md). Writers keep the last 8192 samples (TRANSIENT_LOCAL) and the
-//   recorder's readers (KEEP_ALL, TRANSIENT_LOCAL) hold as many, so a recorder loses nothing when
-//   it lags (a loaded machine, a lockstep run at thousands of samples/s: 8192 samples are 410 s
-//   of real time) nor when a writer matches it a moment after the run started (a writer sees a
-//   reader later than the reader sees the writer). Loop readers keep only the last sample and are
-//   VOLATILE: acting on an older sample than the newest is wrong in real time, and a late joiner
-//   must not act on old state.
+// - Loop topics (measurement, estimate, command, status, truth): writers are RELIABLE, keep the
+//   last 8192 samples (TRANSIENT_LOCAL), and the recorder's readers (RELIABLE, KEEP_ALL,
+//   TRANSIENT_LOCAL) hold as many, so a recorder loses nothing when it lags (a loaded machine, a
+//   lockstep run at thousands of samples/s: 8192 samples are 410 s of real time), when a link
+//   drops datagrams (they are resent to it), nor when a writer matches it a moment after the run
+//   started (a writer sees a reader later than the reader sees the writer).
+//   The loop's own readers (measurement at the estimator, estimate at the controller, command at
+//   the plant and the gateway) keep only the last sample, are VOLATILE (a late joiner must not act
+//   on old state) and BEST_EFFORT by default (dds.loop_delivery): a reliable resend of a lost
+//   control sample takes ~100 ms on a lossy link, and a sample that arrives late is worth less
+//   than the next one. A lost command is bridged by the plan the last one carried (packetized
+//   predictive control, ActuatorCommand::plan); a reliable writer never resends to a best-effort
+//   reader. Lockstep advances only on each reply, so a lost sample would stall a step for a
+//   command timeout: `heli sim --lockstep` gives its nodes dds.loop_delivery: reliable (a
+//   hand-started lockstep plant should have it too; best effort there costs a command timeout of
+//   wall time per lost sample and flies the plan). Reliable costs ~40 us a hop on one host
+//   (TOOLCHAIN.md).
 //   Deadline = the consumer's failsafe timeout (command: 200 ms at the plant; estimate and
 //   measurement: the estimate timeout), so a monitor sees the same silence the failsafe acts on;
 //   the failsafes themselves are timers in the nodes, so they also work in lockstep, where
