@@ -222,6 +222,32 @@ TEST(DerivativeFilter, RampRateConvergesToSlope) {
   }
 }
 
+// Lost measurements (a lossy link): the filter steps through the missing samples on angles
+// interpolated over the gap, so a ramp's rate stays exact, as if nothing had been lost. Taking
+// the next measurement as one sample later instead (the gap ignored) makes the rate jump by the
+// gap's length.
+TEST(DerivativeFilter, RampRateStaysExactThroughLostMeasurements) {
+  DerivativeFilter<double> bridged, ignored;
+  ASSERT_TRUE(bridged.configure(DerivativeFilterSettings{}, kTs));
+  ASSERT_TRUE(ignored.configure(DerivativeFilterSettings{}, kTs));
+  const Eigen::Vector2d slope(0.4, -0.7);  // rad/s
+  bridged.reset(Eigen::Vector2d::Zero());
+  ignored.reset(Eigen::Vector2d::Zero());
+  double worst_bridged = 0, worst_ignored = 0;
+  for (int k = 1; k <= 400; ++k) {
+    const bool lost = k % 20 >= 17;  // 3 in every 20 lost in a row
+    if (lost) continue;
+    const int missed = k % 20 == 0 ? 3 : 0;
+    const Estimate<double> b = bridged.update(slope * (k * kTs), missed);
+    const Estimate<double> i = ignored.update(slope * (k * kTs));
+    if (k < 200) continue;  // settled
+    worst_bridged = std::max(worst_bridged, (b.x.tail<2>() - slope).cwiseAbs().maxCoeff());
+    worst_ignored = std::max(worst_ignored, (i.x.tail<2>() - slope).cwiseAbs().maxCoeff());
+  }
+  EXPECT_LT(worst_bridged, 1e-9);
+  EXPECT_GT(worst_ignored, 0.1);  // what the bridge avoids
+}
+
 // ---------------------------------------------------------------------------------------------
 // Kalman filter
 
@@ -370,6 +396,51 @@ TEST_F(EstimatorsOnRig, KalmanBeatsDerivativeFilterOnRates) {
   const Errors kf = run_kalman<double>(*run_, RigParameters{}, KalmanSettings{});
   for (int i = 0; i < 2; ++i) EXPECT_LT(kf.rate_rms[i], 0.8 * df.rate_rms[i]) << "axis " << i;
   EXPECT_LT(combined(kf.rate_rms), 0.6 * combined(df.rate_rms));
+}
+
+// Measurements lost in bursts (k % 10 in {3, 4}: 20 %): the Kalman filter predicts through each
+// gap with the model and the last applied input, and its errors after a gap stay near those of
+// the full run (measured: rate RMS within 1.1x; bound 1.5x, angles within q/2 + 4 sigma). Fed the
+// gap as if it were one sample, its rate error is several times larger.
+TEST_F(EstimatorsOnRig, KalmanPredictsThroughLostMeasurements) {
+  const RigParameters model;
+  const Errors full = run_kalman<double>(*run_, model, KalmanSettings{});
+  const MotorSignals trim = trim_inputs(model);
+  const auto lossy = [&](bool predict) {
+    KalmanFilter<double> f;
+    EXPECT_TRUE(f.configure(model, KalmanSettings{}, kTs));
+    f.reset(Eigen::Vector4d(run_->y[0](0), run_->y[0](1), 0, 0));
+    Errors e;
+    int n = 0, missed = 0;
+    for (std::size_t k = 0; k < run_->y.size(); ++k) {
+      if (k % 10 == 3 || k % 10 == 4) {
+        ++missed;
+        continue;
+      }
+      const MotorSignals u = k > 0 ? run_->u[k - 1] : trim;
+      const Estimate<double>& est = f.update(run_->y[k], Eigen::Vector2d(u.pitch, u.yaw), predict ? missed : 0);
+      missed = 0;
+      if (k * kTs < kSettle) continue;
+      const double truth[4] = {run_->x[k].theta, run_->x[k].psi, run_->x[k].theta_dot, run_->x[k].psi_dot};
+      for (int i = 0; i < 2; ++i) {
+        e.rate_rms[i] += std::pow(est.x(2 + i) - truth[2 + i], 2);
+        e.angle_max[i] = std::max(e.angle_max[i], std::abs(est.x(i) - truth[i]));
+      }
+      ++n;
+    }
+    for (double& r : e.rate_rms) r = std::sqrt(r / n);
+    return e;
+  };
+  const Errors predicted = lossy(true), ignored = lossy(false);
+  std::printf("Kalman filter, 20 %% of measurements lost: rate RMS %.4g %.4g rad/s predicted through the gaps, "
+              "%.4g %.4g with the gaps ignored, %.4g %.4g with none lost\n",
+              predicted.rate_rms[0], predicted.rate_rms[1], ignored.rate_rms[0], ignored.rate_rms[1],
+              full.rate_rms[0], full.rate_rms[1]);
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_LT(predicted.rate_rms[i], 1.5 * full.rate_rms[i]) << "axis " << i;
+    EXPECT_LT(predicted.angle_max[i], kQuantum / 2 + 4 * kNoiseStd) << "axis " << i;
+    EXPECT_GT(ignored.rate_rms[i], 2 * predicted.rate_rms[i]) << "axis " << i;
+  }
 }
 
 // The same filters in float (the firmware) track the double ones. The coefficients are designed

@@ -236,6 +236,12 @@ void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings
   // full socket buffer: each loss costs a heartbeat period before the reliable writer resends.
   udp->receiveBufferSize = socket_buffer_bytes();
   udp->interfaceWhiteList = settings.interfaces;
+  // Fast DDS 2.9 sends to a peer of its own host through loopback, whatever that peer's
+  // whitelist: without loopback in it, a node restricted to its network address never hears a
+  // discovery server or node on its own host (eProsima/Fast-DDS#3733, fixed after 2.9).
+  if (!settings.interfaces.empty() &&
+      std::find(settings.interfaces.begin(), settings.interfaces.end(), "127.0.0.1") == settings.interfaces.end())
+    udp->interfaceWhiteList.push_back("127.0.0.1");
   udp->maxInitialPeersRange = kPeerParticipants;
   qos.transport().user_transports.push_back(with_faults(udp, settings.faults));
 }

@@ -124,13 +124,30 @@ class ControllerNode {
   // ignored. The first estimate, or one after a silence (a restarted plant, a frozen
   // controller), starts afresh: at rest (dx = 0) and from the signal the plant applies.
   bool admit(const msg::StateEstimate& e, const Eigen::Matrix<double, kStates, 1>& state) {
+    const std::uint32_t last = estimates_.last_k();
     const auto v = admit_sample(node_, estimates_, "estimate", "commanding", e.epoch(), e.k());
+    const Mpc::Input applied =
+        Mpc::Input(e.u_applied()[0], e.u_applied()[1]).cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
     if (v == SampleStream::Verdict::resync) {
       x_prev_ = state;
       reference_.reset(state.head<kOutputs>());
-      u_prev_ = Mpc::Input(e.u_applied()[0], e.u_applied()[1]).cwiseMax(mpc_.limits().u_min).cwiseMin(mpc_.limits().u_max);
+      u_prev_ = applied;
     }
+    if (v == SampleStream::Verdict::next && e.k() - last > 1) bridge_gap(e.k() - last, state, applied);
     return v == SampleStream::Verdict::next || v == SampleStream::Verdict::resync;
+  }
+
+  // Estimates (or the measurements before them, e.missed()) were lost over `samples` samples:
+  // the plant flew its last command's plan meanwhile. The increment x(k) - x(k-1) of x_i (section 3.1) is
+  // taken as the mean over the gap, and u(k-1) as what the plant applied, so the next move's rate
+  // limit counts from the real motor signal.
+  void bridge_gap(std::uint32_t samples, const Eigen::Matrix<double, kStates, 1>& state, const Mpc::Input& applied) {
+    x_prev_ = state - (state - x_prev_) / double(samples);
+    u_prev_ = applied;
+    if (++gaps_ <= 3 || gaps_ % 100 == 0)
+      node_.log->warn("estimate k={}: {} sample(s) without an estimate before it ({} gaps so far): continuing from "
+                      "the applied signal",
+                      estimates_.last_k(), samples - 1, gaps_);
   }
 
   // The primary's commands: a standby remembers the latest, to continue from it; a primary
@@ -250,7 +267,7 @@ class ControllerNode {
   const Role role_;
   msg::ActuatorCommand owner_command_;
   bool has_owner_command_ = false, rival_reported_ = false;
-  std::uint64_t followed_applied_ = 0;
+  std::uint64_t followed_applied_ = 0, gaps_ = 0;
   NodeContext node_;
   Reader<msg::StateEstimate> estimate_reader_;
   AnyDurabilityReader<msg::SetPoint> setpoint_reader_;  // heli's and other vendors' writers

@@ -1,5 +1,6 @@
 #include "heli/estimator/estimator_node.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <mutex>
 
@@ -24,7 +25,8 @@ class StateEstimator {
     if (!ok) throw std::runtime_error("estimator settings rejected (see `heli config` for the ranges)");
   }
 
-  const Estimate<double>& update(const Output& y, const Input& u_applied) {
+  // `missed`: measurements lost just before y, which the filter predicts through.
+  const Estimate<double>& update(const Output& y, const Input& u_applied, int missed) {
     if (!started_) {
       started_ = true;
       if (kind_ == EstimatorKind::kalman) {
@@ -35,7 +37,7 @@ class StateEstimator {
         derivative_.reset(y);
       }
     }
-    return kind_ == EstimatorKind::kalman ? kalman_.update(y, u_applied) : derivative_.update(y);
+    return kind_ == EstimatorKind::kalman ? kalman_.update(y, u_applied, missed) : derivative_.update(y, missed);
   }
 
   // The next update starts from the measurement, as at the very first one.
@@ -93,9 +95,11 @@ class EstimatorNode {
       node_.log->error("measurement k={} is not finite (theta {}, psi {}): no estimate for it", m.k(), m.theta(), m.psi());
       return;
     }
-    if (!admit(m)) return;
+    const int missed = admit(m);
+    if (missed < 0) return;
     last_measurement_wall_ = wall_seconds();
-    const Estimate<double>& e = estimator_.update(Output(m.theta(), m.psi()), Input(m.vm_pitch(), m.vm_yaw()));
+    if (missed > 0) report_gap(m.k(), missed);
+    const Estimate<double>& e = estimator_.update(Output(m.theta(), m.psi()), Input(m.vm_pitch(), m.vm_yaw()), missed);
     msg::StateEstimate out;
     out.k(m.k());
     out.epoch(m.epoch());
@@ -108,16 +112,30 @@ class EstimatorNode {
     out.innovation_psi(e.innovation(1));
     out.u_applied()[0] = m.vm_pitch();
     out.u_applied()[1] = m.vm_yaw();
+    out.missed(std::uint8_t(std::min(missed, 255)));
     estimate_writer_.write(out);
   }
 
   // Only the plant's next measurements go into the filter: a forged or stale one would corrupt
-  // the estimate. A new epoch (a restarted plant) or a gap restarts the filter from the
-  // measurement.
-  bool admit(const msg::Measurement& m) {
+  // the estimate. A new epoch (a restarted plant) or a silence restarts the filter from the
+  // measurement. Returns how many measurements were lost just before m (a gap shorter than the
+  // timeout, which the filter predicts through), or -1 for one that is not to be used.
+  int admit(const msg::Measurement& m) {
+    const std::uint32_t last = measurements_.last_k();
     const auto v = admit_sample(node_, measurements_, "measurement", "estimating", m.epoch(), m.k());
-    if (v == SampleStream::Verdict::resync) estimator_.restart();
-    return v == SampleStream::Verdict::next || v == SampleStream::Verdict::resync;
+    if (v == SampleStream::Verdict::resync) {
+      estimator_.restart();
+      return 0;
+    }
+    return v == SampleStream::Verdict::next ? int(m.k() - last - 1) : -1;
+  }
+
+  // Logged at the first gaps, then sparsely: on a lossy link there is one every few samples.
+  void report_gap(std::uint32_t k, int missed) {
+    predicted_through_ += std::uint64_t(missed);
+    if (++gaps_ <= 3 || gaps_ % 100 == 0)
+      node_.log->warn("k={}: predicted through {} lost measurement(s) ({} in {} gaps so far)", k, missed,
+                      predicted_through_, gaps_);
   }
 
   // Stale state must not reach the controller: when measurements stop, so do the estimates
@@ -137,6 +155,7 @@ class EstimatorNode {
   Writer<msg::StateEstimate> estimate_writer_;
   std::mutex mutex_;  // the receive thread handles samples, the main thread watches for silence
   double last_measurement_wall_ = 0;
+  std::uint64_t gaps_ = 0, predicted_through_ = 0;
 };
 
 }  // namespace

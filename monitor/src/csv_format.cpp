@@ -39,11 +39,11 @@ void write_csv_row(std::ostream& o, const msg::Measurement& m) {
 }
 
 void write_csv_header(std::ostream& o, const msg::StateEstimate&) {
-  o << "k,epoch,stamp,theta,psi,theta_dot,psi_dot,innovation_theta,innovation_psi,u_applied_0,u_applied_1\n";
+  o << "k,epoch,stamp,theta,psi,theta_dot,psi_dot,innovation_theta,innovation_psi,u_applied_0,u_applied_1,missed\n";
 }
 void write_csv_row(std::ostream& o, const msg::StateEstimate& m) {
   Row(o) << m.k() << m.epoch() << m.stamp() << m.theta() << m.psi() << m.theta_dot() << m.psi_dot()
-         << m.innovation_theta() << m.innovation_psi() << m.u_applied();
+         << m.innovation_theta() << m.innovation_psi() << m.u_applied() << m.missed();
 }
 
 void write_csv_header(std::ostream& o, const msg::ActuatorCommand&) {

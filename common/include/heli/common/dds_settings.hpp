@@ -38,6 +38,8 @@ struct DdsSettings {
   std::string discovery_server;            // "ADDRESS[:PORT]" of a discovery server; "" = multicast
   std::string security_dir;                // `heli keys init` output: DDS Security on; "" = off
   bool ros2_names = false;                 // topics rt/<name>, types <module>::dds_::<Type>_
+  LoopDelivery loop_delivery = LoopDelivery::best_effort;
+  LinkFaults faults;
 };
 
 // A setting that cannot work, found when a participant is made (a file of dds.security.dir):
@@ -45,8 +47,6 @@ struct DdsSettings {
 class DdsSettingsError : public std::runtime_error {
  public:
   using std::runtime_error::runtime_error;
-  LoopDelivery loop_delivery = LoopDelivery::best_effort;
-  LinkFaults faults;
 };
 
 // The defaults on `domain`.

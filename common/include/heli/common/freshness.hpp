@@ -43,6 +43,8 @@ class SampleStream {
   }
 
   std::uint64_t rejected() const { return rejected_; }
+  // The k of the last sample accepted (before admit(): the one a gap is counted from).
+  std::uint32_t last_k() const { return k_; }
 
  private:
   Verdict accept(std::uint32_t epoch, std::uint32_t k, double now, Verdict v) {

@@ -104,20 +104,28 @@ class DerivativeFilter {
   }
 
   // Angles as measured (the low-pass would only delay them), rates from the filter;
-  // innovation = y - filtered angle.
-  const Estimate<Scalar>& update(const Output& y) {
-    for (int i = 0; i < kOutputs; ++i)
-      z_.col(i) = (Phi_ * z_.col(i) + gamma0_ * y_prev_(i) + gamma1_ * y(i)).eval();
-    y_prev_ = y;
-    est_.x.template head<kOutputs>() = y;
-    est_.x.template tail<kOutputs>() = z_.row(1).transpose();
-    est_.innovation = y - z_.row(0).transpose();
+  // innovation = y - filtered angle. After `missed` lost measurements the filter steps through
+  // the missing samples on angles interpolated linearly between the last one received and y (the
+  // first-order hold it assumes within a sample, stretched over the gap): a ramp's rate stays exact.
+  const Estimate<Scalar>& update(const Output& y, int missed = 0) {
+    const Output from = y_prev_;
+    for (int j = 1; j <= missed; ++j) step(from + (y - from) * (Scalar(j) / Scalar(missed + 1)));
+    step(y);
     return est_;
   }
 
   const Estimate<Scalar>& estimate() const { return est_; }
 
  private:
+  void step(const Output& y) {
+    for (int i = 0; i < kOutputs; ++i)
+      z_.col(i) = (Phi_ * z_.col(i) + gamma0_ * y_prev_(i) + gamma1_ * y(i)).eval();
+    y_prev_ = y;
+    est_.x.template head<kOutputs>() = y;
+    est_.x.template tail<kOutputs>() = z_.row(1).transpose();
+    est_.innovation = y - z_.row(0).transpose();
+  }
+
   Eigen::Matrix<Scalar, 2, 2> Phi_;
   Eigen::Matrix<Scalar, 2, 1> gamma0_, gamma1_;
   Eigen::Matrix<Scalar, 2, kOutputs> z_;  // column i = [y_f, y_f'] of angle i
@@ -244,8 +252,10 @@ class KalmanFilter {
 
   // u_prev = the motor signals (%) applied over the last sample; y = measured angles of this
   // sample. Predict with the model (inputs as deviations from the trim, eq (7)), then correct.
-  const Estimate<Scalar>& update(const Output& y, const Input& u_prev) {
-    xa_ = (Ad_ * xa_ + Bd_ * (u_prev - trim_)).eval();
+  // After `missed` lost measurements, the prediction step alone first carries the state (and the
+  // disturbance estimate) over each missing sample, with the input the plant last applied.
+  const Estimate<Scalar>& update(const Output& y, const Input& u_prev, int missed = 0) {
+    for (int j = 0; j <= missed; ++j) xa_ = (Ad_ * xa_ + Bd_ * (u_prev - trim_)).eval();
     est_.innovation = y - xa_.template head<kOutputs>();
     xa_ += K_ * est_.innovation;
     est_.x = xa_.template head<kStates>();
