@@ -48,13 +48,14 @@ struct DiscoveryCounter : fdds::DomainParticipantListener {
   std::atomic<int> writers{0};
 };
 
-int truth_samples_within(Participant& dds, double seconds) {
-  Reader<msg::PlantTruth> reader = dds.reader<msg::PlantTruth>(ReaderHistory::all);
+// The plant_truth samples `reader` takes within `seconds`; with `until_first`, it returns at the first.
+int truth_samples_within(Reader<msg::PlantTruth>& reader, double seconds, bool until_first = false) {
   msg::PlantTruth t;
   int n = 0;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
   while (std::chrono::steady_clock::now() < end) {
     while (reader.take(t)) ++n;
+    if (until_first && n > 0) break;
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   return n;
@@ -81,9 +82,12 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
     DiscoveryCounter outsider_discovery;
     Participant outsider(on_domain(121), "outsider", &outsider_discovery);
     Participant insider(secured(121), "echo");
-    EXPECT_EQ(truth_samples_within(outsider, 4.0), 0) << "a participant without keys read plant_truth";
+    Reader<msg::PlantTruth> outside = outsider.reader<msg::PlantTruth>(ReaderHistory::all);
+    Reader<msg::PlantTruth> inside = insider.reader<msg::PlantTruth>(ReaderHistory::all);
+    EXPECT_EQ(truth_samples_within(outside, 4.0), 0) << "a participant without keys read plant_truth";
     EXPECT_EQ(outsider_discovery.writers.load(), 0) << "a participant without keys discovered heli's writers";
-    EXPECT_GT(truth_samples_within(insider, 1.0), 0) << "an authenticated reader got no plant_truth: the run is not flying";
+    // A secured participant joins through a handshake with each node: seconds on a loaded machine.
+    EXPECT_GT(truth_samples_within(inside, 30.0, true), 0) << "an authenticated reader got no plant_truth: the run is not flying";
   }
   // The set-point of a `heli setpoint` without the keys never arrives; the operator's does.
   Process outsider({"setpoint", "--config", plain, "--theta", "0.15", "--psi", "0"}, dir, "outsider_setpoint");

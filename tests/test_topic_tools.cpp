@@ -49,7 +49,7 @@ TEST(TopicTools, TopicsEchoAndHzOnARealTimeRun) {
       << list;
   EXPECT_NE(list.find("heli/actuator_command  heli::msg::ActuatorCommand\n  writers 1:\n    controller"), std::string::npos) << list;
   EXPECT_TRUE(std::regex_search(list, std::regex("heli/state_estimate[^\\n]*\\n  writers 1:\\n    estimator[^\\n]*\\n"
-                                                 "  readers [0-9]+:\\n(    [^\\n]*\\n)*    controller  \\[reliable, volatile")))
+                                                 "  readers [0-9]+:\\n(    [^\\n]*\\n)*    controller  \\[best-effort, volatile")))
       << list;
 
   Process json({"echo", "--config", config, "actuator_command", "--count", "3", "--json"}, dir, "json");
