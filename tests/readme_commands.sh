@@ -27,6 +27,8 @@ skip_reason() {
     "./scripts/bench.sh") echo "builds Release into build and times it: test bench_script" ;;
     "heli setpoint --config secure.yaml --theta 0.1 --psi 0")
       echo "needs the secured run flying: test Security.WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint" ;;
+    "A\$ "* | "B\$ "*)
+      echo "host A and host B of 'Across hosts': tests/two_hosts.sh runs them between two network namespaces (two_hosts_*)" ;;
     *) return 1 ;;
   esac
 }
