@@ -75,7 +75,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   const std::string dir = test::make_test_dir("secured-run");
   const std::string plain = test::domain_config(dir, 121);
   const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 121, security: {dir: " + keys() + "}}\n");
-  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 14\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
   Process sim({"sim", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
 
   {
@@ -94,7 +94,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   ASSERT_TRUE(outsider.wait(30));
   EXPECT_EQ(outsider.exit_code(), 1);
   EXPECT_NE(outsider.err().find("no controller is listening"), std::string::npos) << outsider.err();
-  Process operator_setpoint({"setpoint", "--config", config, "--theta", "0.1", "--psi", "0", "--at", "9"}, dir, "operator");
+  Process operator_setpoint({"setpoint", "--config", config, "--theta", "0.1", "--psi", "0", "--at", "25"}, dir, "operator");
   ASSERT_TRUE(operator_setpoint.wait(30));
   EXPECT_EQ(operator_setpoint.exit_code(), 0) << operator_setpoint.err();
 
@@ -104,11 +104,13 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   const CsvTable setpoints = CsvTable::read(dir + "/run/setpoint.csv");
   for (double theta : setpoints.column("theta")) EXPECT_NE(theta, 0.15) << "the outsider's set-point was recorded";
   const CsvTable commands = CsvTable::read(dir + "/run/actuator_command.csv");
-  EXPECT_EQ(at(commands, "setpoint_0", 8.9), 0.0);  // the outsider's 0.15 never tracked
-  EXPECT_EQ(at(commands, "setpoint_0", 9.0), 0.1);  // the operator's, from its stamp on
-  EXPECT_LT(std::abs(at(truth, "theta", 8.9)), 0.02);  // held at 0 until the operator's step
+  // The operator's step at 25 s: late enough that it was sent before, after the outsider's
+  // attempts and the secured joins (seconds each on a loaded machine).
+  EXPECT_EQ(at(commands, "setpoint_0", 24.9), 0.0);  // the outsider's 0.15 never tracked
+  EXPECT_EQ(at(commands, "setpoint_0", 25.0), 0.1);  // the operator's, from its stamp on
+  EXPECT_LT(std::abs(at(truth, "theta", 24.9)), 0.02);  // held at 0 until the operator's step
   // 5 s after it: risen, within the step's overshoot (the paper's spec allows 20 %).
-  EXPECT_NEAR(at(truth, "theta", 14.0), 0.1, 0.04);
+  EXPECT_NEAR(at(truth, "theta", 30.0), 0.1, 0.04);
 }
 
 TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {
