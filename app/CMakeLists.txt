@@ -13,6 +13,7 @@ add_executable(heli
   src/cli_checks.cpp
   src/arm.cpp
   src/keys.cpp
+  src/tune.cpp
 )
 target_link_libraries(heli PRIVATE heli_plant_node heli_estimator_node heli_controller_node heli_monitor heli_foxglove_bridge
                                    heli_qp_file heli_step_metrics heli_node heli_virtual_board heli_gateway CLI11::CLI11)

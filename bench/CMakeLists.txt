@@ -3,3 +3,7 @@ add_executable(bench_mpc bench_mpc.cpp)
 target_link_libraries(bench_mpc PRIVATE heli_qp_file benchmark::benchmark)
 target_compile_definitions(bench_mpc PRIVATE HELI_BENCH_QP_FILE="${CMAKE_BINARY_DIR}/tests/data/mpc_qps.txt")
 add_dependencies(bench_mpc heli_test_data)
+
+# How the MPC step's cost grows with p and m (held set-point and preview): build/bench/bench_horizons
+add_executable(bench_horizons bench_horizons.cpp)
+target_link_libraries(bench_horizons PRIVATE heli_mpc)

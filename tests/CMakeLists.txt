@@ -105,7 +105,7 @@ heli_test(test_topic_tools ISOLATED heli_monitor)
 add_dependencies(test_topic_tools heli)
 
 # Tuning (issue 12): preview, pre-filter and heli tune over real runs.
-heli_test(test_tuning ISOLATED heli_monitor)
+heli_test(test_tuning ISOLATED heli_monitor heli_step_metrics)
 add_dependencies(test_tuning heli)
 
 # DDS Security: `heli keys init`, a secured run against outsiders, permissions, bad files.

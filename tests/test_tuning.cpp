@@ -7,6 +7,11 @@
 #include <cstdio>
 #include <cstring>
 
+#include <filesystem>
+#include <map>
+#include <sstream>
+
+#include "heli/common/step_metrics.hpp"
 #include "heli/monitor/csv_table.hpp"
 #include "e2e_support.hpp"
 
@@ -81,6 +86,116 @@ TEST(Tuning, ThePrefilterMeetsThePapersSpecificationWithUnder2PercentOvershoot) 
   EXPECT_EQ(at(commands, "setpoint_1", 32.5), 0.3);  // psi is not filtered
   EXPECT_NE(Process::slurp(run + "/report.gp").find("filtered set-point"), std::string::npos);
   test::expect_decisions_certified(run);
+}
+
+// The worst figures over the steps of a run, as heli tune states them, computed here from the
+// plant's truth with the step windows of the two-step test.
+std::vector<double> worst_figures(const CsvTable& truth) {
+  const double ends[] = {17, 32, 47, 60};
+  std::vector<double> worst = {0, 0, 0, 0};
+  for (std::size_t i = 0; i < 4; ++i) {
+    const Step& s = kSteps[i];
+    const StepMetrics m = step_metrics({s.output, s.t, ends[i], s.from, s.to}, truth.column("stamp"), truth.column(s.output));
+    const double v[] = {m.rise_time, m.overshoot, m.settling_time, m.steady_state_error};
+    for (int j = 0; j < 4; ++j) worst[j] = std::isnan(v[j]) || std::isnan(worst[j]) ? NAN : std::max(worst[j], v[j]);
+  }
+  return worst;
+}
+
+// tune.csv, by column name; the rows in grid order.
+std::vector<std::map<std::string, std::string>> read_tune_csv(const std::string& path) {
+  std::istringstream in(Process::slurp(path));
+  std::string line;
+  std::getline(in, line);
+  std::vector<std::string> header;
+  for (std::stringstream h(line); std::getline(h, line, ',');) header.push_back(line);
+  std::vector<std::map<std::string, std::string>> rows;
+  while (std::getline(in, line)) {
+    std::map<std::string, std::string> row;
+    std::stringstream cells(line);
+    for (const std::string& name : header) std::getline(cells, row[name], ',');
+    rows.push_back(row);
+  }
+  return rows;
+}
+
+TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
+  const std::string dir = test::make_test_dir("tune");
+  Process tune({"tune", "--config", domain_config(dir, 124), "--grid", "R=0.5,1,2", "--grid", "rise_time=0,2.5:0,3.2:0",
+                "--spec", "rise<=4,overshoot<=5", "--sort", "overshoot", "--jobs", "2", "--out", dir + "/tune"},
+               dir, "tune");
+  ASSERT_TRUE(tune.wait(300));
+  ASSERT_EQ(tune.exit_code(), 0) << tune.err();
+  const auto rows = read_tune_csv(dir + "/tune/tune.csv");
+  ASSERT_EQ(rows.size(), 9u);
+  const char* R[] = {"0.5", "1", "2"};
+  const char* rise[] = {"0", "2.5", "3.2"};
+  for (int i = 0; i < 9; ++i) {
+    const std::string extra = std::string("mpc: {R: [") + R[i / 3] + ", " + R[i / 3] + "]}\nprefilter: {rise_time: [" + rise[i % 3] + ", 0]}\n";
+    SCOPED_TRACE(extra);
+    const std::string run = fly(test::make_test_dir("tune-single-" + std::to_string(i)), 125, extra);
+    const CsvTable single = CsvTable::read(run + "/plant_truth.csv");
+    char id[8];
+    std::snprintf(id, sizeof id, "%03d", i + 1);
+    const CsvTable swept = CsvTable::read(dir + "/tune/" + id + "/run/plant_truth.csv");
+    EXPECT_EQ(swept.column("theta"), single.column("theta"));  // the same flight, sample for sample
+    EXPECT_EQ(swept.column("psi"), single.column("psi"));
+    const std::vector<double> worst = worst_figures(single);
+    const char* columns[] = {"rise", "overshoot", "settling", "sse"};
+    for (int j = 0; j < 4; ++j) EXPECT_EQ(std::strtod(rows[i].at(columns[j]).c_str(), nullptr), worst[j]) << columns[j];
+    EXPECT_EQ(rows[i].at("r_pitch"), R[i / 3]);
+  }
+  // The table: every tuning, marked against the spec, those meeting it first by overshoot.
+  const std::string out = tune.out();
+  EXPECT_NE(out.find("9 tunings flown in"), std::string::npos) << out;
+  EXPECT_NE(out.find("meets"), std::string::npos) << out;
+  const auto first = out.find("meets"), last_meets = out.rfind("meets");
+  EXPECT_LT(first, last_meets);
+  double previous = -1;
+  std::istringstream lines(out);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.find(" meets") == std::string::npos || line.find("tunings flown") != std::string::npos) continue;
+    std::istringstream cells(line);
+    std::string id, label_r, label_rise;
+    double r = 0, overshoot = 0;
+    cells >> id >> label_r >> label_rise >> r >> overshoot;
+    EXPECT_LE(r, 4.0) << line;
+    EXPECT_LE(overshoot, 5.0) << line;
+    EXPECT_GE(overshoot, previous) << line;
+    previous = overshoot;
+  }
+  EXPECT_GT(std::filesystem::file_size(dir + "/tune/tune.png"), 10000u);
+}
+
+TEST(Tuning, BadSpecsGridsAndFilterParametersAreRefusedBeforeAnythingRuns) {
+  const std::string dir = test::make_test_dir("tune-bad");
+  const std::string config = domain_config(dir, 126);
+  struct Case { std::vector<std::string> args; const char* names; };
+  const Case cases[] = {
+      {{"--grid", "R=1,2", "--spec", "rize<=4"}, "'rize' is not a metric"},
+      {{"--grid", "R=1,2", "--spec", "overshoot<=x"}, "the bound of overshoot 'x' is not a finite number"},
+      {{"--grid", "R=1,2", "--spec", "rise=4"}, "'rise=4' must be METRIC<=V"},
+      {{"--grid", "R=1,2", "--sort", "speed"}, "--sort speed: not a metric"},
+      {{"--grid", "R=1,abc"}, "mpc.R = ['abc', 'abc']"},
+      {{"--grid", "R=-1"}, "mpc.R = [-1, -1]: r_pitch must be > 0"},
+      {{"--grid", "foo=1,2"}, "--grid foo=1,2: 'foo' is not a config key"},
+      {{"--grid", "R"}, "--grid R: must be KEY=V1,V2"},
+      {{"--grid", "p=50:60"}, "mpc.prediction_horizon takes one value"},
+      {{"--grid", "rise_time=0.01"}, "prefilter.rise_time = [0.01, 0.01]: theta must be 0 or >= 2 mpc.Ts"},
+      {{"--grid", "wn=1", "--grid", "rise_time=3"}, "prefilter.rise_time = [3, 3]: theta must be 0 when prefilter.natural_frequency is set"},
+      {{"--grid", "zeta=0"}, "prefilter.damping = [0, 0]: theta must be in (0, 10]"},
+      {{"--grid", "m=20"}, "mpc.control_horizon = 20"},
+      {{}, "give the tunings with --grid"},
+  };
+  for (const Case& c : cases) {
+    std::vector<std::string> args = {"tune", "--config", config, "--out", dir + "/out"};
+    args.insert(args.end(), c.args.begin(), c.args.end());
+    Process tune(args, dir, "tune");
+    ASSERT_TRUE(tune.wait(30));
+    EXPECT_EQ(tune.exit_code(), 2) << c.names;
+    EXPECT_NE(tune.err().find(c.names), std::string::npos) << tune.err();
+    EXPECT_FALSE(std::filesystem::exists(dir + "/out")) << "a run started for " << c.names;
+  }
 }
 
 }  // namespace

@@ -26,6 +26,7 @@
 #include "setpoint_source.hpp"
 #include "sim_launcher.hpp"
 #include "keys.hpp"
+#include "tune.hpp"
 
 namespace {
 
@@ -268,6 +269,17 @@ int main(int argc, char** argv) {
   std::string export_dir, export_file;
   export_cmd->add_option("RUN", export_dir, "run folder written by heli sim or heli monitor --record")->required()->check(CLI::ExistingDirectory);
   export_cmd->add_option("--wide", export_file, "the merged CSV file to write: time, then <topic>/<column> ...")->required();
+  auto* tune = app.add_subcommand("tune", "fly a grid or list of tunings over the scenario (lockstep heli sim runs, in parallel) and tabulate their step figures");
+  heli::TuneOptions tune_options;
+  tune->add_option("--config", tune_options.config_path, "base config (YAML) every tuning starts from")->check(CLI::ExistingFile);
+  tune->add_option("--scenario", tune_options.scenario_path, "set-point schedule (YAML); default: the two-step test")->check(CLI::ExistingFile);
+  tune->add_option("--grid", tune_options.grid, "KEY=V1,V2,... (repeatable; the tunings are the product); KEY a config key or Q R p m preview wn zeta rise_time cutoff; a pair key takes a (both) or a:b");
+  tune->add_option("--list", tune_options.list_path, "YAML sequence of config subsets, one tuning each")->check(CLI::ExistingFile);
+  tune->add_option("--spec", tune_options.spec, "e.g. rise<=4,overshoot<=20 (metrics rise, overshoot, settling, sse, du, active; worst step)");
+  tune->add_option("--sort", tune_options.sort, "metric to sort by, those meeting the spec first (default settling)");
+  tune->add_option("--jobs", tune_options.jobs, "runs at once (default: one per CPU)")->check(CLI::Range(1, 64));
+  tune->add_option("--out", tune_options.out_dir, "folder for the runs, tune.csv, tune.txt, tune.png (default heli-runs/tune-<date-time>)");
+  tune->add_option("--domain", tune_options.domain, "first DDS domain; --jobs consecutive ones are used (default dds.domain of --config)")->check(CLI::Range(0, 232));
 
   auto* check = app.add_subcommand("check", "re-check every recorded decision of a run: rebuild its QP, verify KKT to 1e-9");
   std::string check_dir, check_config;
@@ -305,6 +317,7 @@ int main(int argc, char** argv) {
     if (*check) return heli::run_check(check_dir, check_config);
     if (*keys_init) return heli::init_keys(keys_dir, keys_days);
     if (*export_cmd) return heli::export_wide(export_dir, export_file);
+    if (*tune) return heli::run_tune(tune_options);
     const heli::Config c = load(common);
     if (*config) {
       std::cout << heli::describe_config(c);

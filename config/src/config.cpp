@@ -997,6 +997,13 @@ Config parse_config(const std::string& yaml_text, const std::string& origin) {
 
 Config load_config(const std::string& path) { return parse_config(read_file(path), path); }
 
+int key_values(const std::string& key) {
+  const Param* p = find_param(key);
+  if (!p) return 0;
+  Config c;
+  return p->ref(c).kind == Kind::pair ? 2 : 1;
+}
+
 void validate(const Config& config) {
   Config c = config;  // the accessors are non-const; nothing is written
   for (const Param& p : params()) {

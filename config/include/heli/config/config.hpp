@@ -68,6 +68,9 @@ Config load_config(const std::string& path);
 Config parse_config(const std::string& yaml_text, const std::string& origin);
 // Throws ConfigError if any value or combination is invalid.
 void validate(const Config& config);
+// How many values key takes: 2 for a pair ([pitch, yaw], [theta, psi]), 1 for any other key,
+// 0 when there is no such key (for tools that set keys by name: `heli tune --grid`).
+int key_values(const std::string& key);
 // Every key with its value, unit, range and description, as YAML comments: `heli config`.
 std::string describe_config(const Config& config);
 
