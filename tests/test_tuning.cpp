@@ -138,6 +138,11 @@ TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
     char id[8];
     std::snprintf(id, sizeof id, "%03d", i + 1);
     const CsvTable swept = CsvTable::read(dir + "/tune/" + id + "/run/plant_truth.csv");
+    // Every sample's command came (lockstep): no sample held for a command timeout, which made
+    // a flight unrepeatable when the controller was ready before it listened for estimates.
+    for (const CsvTable* run_truth : {&single, &swept})
+      for (std::size_t r = 0; r < run_truth->rows(); ++r)
+        ASSERT_GE(run_truth->column("command_latency")[r], 0) << "no command for k=" << r;
     EXPECT_EQ(swept.column("theta"), single.column("theta"));  // the same flight, sample for sample
     EXPECT_EQ(swept.column("psi"), single.column("psi"));
     const std::vector<double> worst = worst_figures(single);

@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
   sim->add_option("--log-time", sim_options.log_time, "MCAP log times: wall (wall clock, as live tools see it) or sim (the run's time)")
       ->check(CLI::IsMember({"wall", "sim"}))
       ->capture_default_str();
+  auto* no_plot = sim->add_flag("--no-plot", "do not draw report.png/svg at the end (heli report RUN draws them later; heli tune's runs)");
   sim->add_flag("--standby", sim_options.standby, "start a hot-standby controller beside the primary (it takes over when the primary dies or freezes)");
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
@@ -330,6 +331,7 @@ int main(int argc, char** argv) {
       const heli::Scenario scenario = scenario_of(scenario_path, c);  // refused before the folder is made
       sim_options.config_path = common.config_path;
       sim_options.lockstep = !*realtime;
+      sim_options.plot = !*no_plot;
       sim_options.rig = rig == "sim" ? heli::Rig::sim : rig == "virtual" ? heli::Rig::virtual_board : heli::Rig::board;
       sim_options.onboard_mpc = sim_mode == "onboard";
       if (sim_options.rig == heli::Rig::board && sim_options.port.empty()) {

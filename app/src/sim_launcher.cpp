@@ -579,7 +579,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   RunSummary summary;
   try {
     summary = summarize_run(dir, scenario, watch.failsafe().source == "plant" ? FailsafeReport{} : watch.failsafe());
-    write_report(dir);
+    if (options.plot) write_report(dir);
     print_run_summary(std::cout, summary, dir);
   } catch (const std::exception& e) {
     log->error("no step table: {}", e.what());

@@ -36,6 +36,7 @@ struct SimOptions {
   std::vector<Fault> faults;
   bool standby = false;      // a hot-standby controller beside the primary (MPC on the host)
   std::string log_time = "wall";  // of the recording's MCAP messages: wall or sim (heli monitor --log-time)
+  bool plot = true;          // draw report.png/svg at the end (heli tune leaves it to heli report)
 };
 
 // The exit codes of `heli sim` (README and `heli sim --help` list the same).

@@ -248,7 +248,7 @@ struct Run {
 pid_t start_sim(const Run& run, const std::string& config_file, const std::string& scenario_file) {
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
   std::vector<std::string> args = {self, "sim", "--lockstep", "--config", config_file, "--scenario", scenario_file,
-                                   "--record", run.dir + "/run"};
+                                   "--record", run.dir + "/run", "--no-plot"};
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
@@ -409,9 +409,9 @@ int run_tune(const TuneOptions& o) {
       throw BadInput("--out " + out_dir + ": exists and is not empty");
     scenario = o.scenario_path.empty() ? default_scenario() : load_scenario(o.scenario_path, base_config);
     for (std::size_t i = 0; i < tunings.size(); ++i) {
-      char id[16];
+      char id[24];
       std::snprintf(id, sizeof id, "%03zu", i + 1);
-      runs.push_back({tunings[i], out_dir + "/" + id});
+      runs.push_back({tunings[i], out_dir + "/" + id, -1, {}, false});
     }
   } catch (const BadInput& e) {
     std::cerr << "heli tune: " << e.what() << "\n";

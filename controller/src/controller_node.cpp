@@ -53,9 +53,9 @@ class ControllerNode {
                   schedule_.complete() ? "complete" : "incomplete");
       return 1;
     }
-    node_.lifecycle.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
-                                              " m=" + std::to_string(config_.mpc.control_horizon) + ", " +
-                                              std::to_string(schedule_.pending()) + " set-points scheduled");
+    // Listening before saying ready: the plant starts on "ready", and an estimate that arrived
+    // before the listener would wait unanswered until the next one (lockstep: the plant held
+    // its first sample for a command timeout, and the flight was no longer repeatable).
     estimate_reader_.on_data([this] {
       std::lock_guard<std::mutex> lock(mutex_);
       take_setpoints();
@@ -63,6 +63,13 @@ class ControllerNode {
       msg::StateEstimate e;
       while (estimate_reader_.take(e)) handle(e);
     });
+    {
+      std::lock_guard<std::mutex> lock(mutex_);  // unless an estimate came first and it runs already
+      if (node_.lifecycle.state() == NodeStateValue::starting)
+        node_.lifecycle.set(NodeStateValue::ready, "MPC p=" + std::to_string(config_.mpc.prediction_horizon) +
+                                                  " m=" + std::to_string(config_.mpc.control_horizon) + ", " +
+                                                  std::to_string(schedule_.pending()) + " set-points scheduled");
+    }
     while (!stop_requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       std::lock_guard<std::mutex> lock(mutex_);

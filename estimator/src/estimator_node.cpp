@@ -72,12 +72,17 @@ class EstimatorNode {
                   options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched());
       return 1;
     }
-    node_.lifecycle.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
+    // Listening before saying ready: the plant starts on "ready" (see the controller).
     measurement_reader_.on_data([this] {
       std::lock_guard<std::mutex> lock(mutex_);
       msg::Measurement m;
       while (measurement_reader_.take(m)) handle(m);
     });
+    {
+      std::lock_guard<std::mutex> lock(mutex_);  // unless a measurement came first and it runs already
+      if (node_.lifecycle.state() == NodeStateValue::starting)
+        node_.lifecycle.set(NodeStateValue::ready, std::string(estimator_.name()) + ", peers matched");
+    }
     while (!stop_requested()) {
       std::this_thread::sleep_for(std::chrono::milliseconds(20));
       std::lock_guard<std::mutex> lock(mutex_);
