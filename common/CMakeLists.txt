@@ -10,6 +10,10 @@ target_include_directories(heli_dds_settings INTERFACE ${CMAKE_CURRENT_SOURCE_DI
 add_library(heli_freshness INTERFACE)
 target_include_directories(heli_freshness INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
+# Real-time scheduling of a node process (SCHED_FIFO, locked memory, CPU affinity).
+add_library(heli_realtime src/realtime.cpp)
+target_include_directories(heli_realtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 # DDS plumbing shared by every node: entities with the topics' QoS, lifecycle, logging, signals.
 add_library(heli_node src/dds.cpp src/dds_security.cpp src/node.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

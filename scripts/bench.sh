@@ -55,7 +55,27 @@ section_m4() {
     /^stack used: / { printf "| Cortex-M4 stack used by the bench (of %d) | %d | | | bytes |\n", $5, $3 }' "$out"
 }
 
-SECTIONS="qp m4"
+# --- Encryption: the loop's latency in real time, plain and with DDS Security on ---------------
+# Two 20 s real-time flights of one step on the same build; the plant measures each
+# measurement -> command round trip (3 hops, each encrypted and signed when secured).
+section_security() {
+  run cmake --build "$build" -j"$(nproc)" --target heli
+  local work="$build/bench_security" heli="$build/app/heli"
+  rm -rf "$work" && mkdir -p "$work"
+  run "$heli" keys init "$work/keys"
+  printf 'duration: 20\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.1, psi: 0}\n' > "$work/step.yaml"
+  printf 'dds: {domain: 150}\n' > "$work/plain.yaml"
+  printf 'dds: {domain: 151, security: {dir: %s}}\n' "$work/keys" > "$work/secured.yaml"
+  for kind in plain secured; do
+    run "$heli" sim --realtime --config "$work/$kind.yaml" --scenario "$work/step.yaml" --record "$work/$kind"
+    grep 'measurement -> command at the plant' "$log" | tail -1 | awk -v kind="$kind" '{
+      for (i = 1; i <= NF; ++i) { if ($i == "median") m = $(i + 1); if ($i == "p99") p = $(i + 1); if ($i == "max") x = $(i + 1) }
+      printf "| measurement -> command in real time, %s (3 hops) | %d | %d | %d | us |\n",
+             kind == "plain" ? "unsecured" : "DDS Security (AES-GCM, signed)", m, p, x }'
+  done
+}
+
+SECTIONS="qp m4 security"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"

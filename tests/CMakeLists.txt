@@ -36,6 +36,8 @@ heli_test(test_config heli_config)
 heli_test(test_estimators heli_estimator)
 heli_test(test_end_to_end ISOLATED heli_monitor heli_qp_file)
 add_dependencies(test_end_to_end heli)
+heli_test(test_realtime ISOLATED heli_realtime heli_monitor)
+add_dependencies(test_realtime heli)
 heli_test(test_recovery ISOLATED heli_node heli_monitor)
 add_dependencies(test_recovery heli)
 heli_test(test_bad_input ISOLATED heli_node)
@@ -66,9 +68,9 @@ set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200 RESOURCE_LOCK 
 add_test(NAME discovery_server COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.sh $<TARGET_FILE:heli>
          ${CMAKE_CURRENT_BINARY_DIR}/discovery_server)
 set_tests_properties(discovery_server PROPERTIES TIMEOUT 300)
-add_test(NAME bench_script COMMAND ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
+add_test(NAME bench_script COMMAND ${HELI_ISOLATED} ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
 set_tests_properties(bench_script PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir
-  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench")
+  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench.*real time, unsecured.*DDS Security")
 
 # The live terminal view under tmux (send-keys / capture-pane).
 add_test(NAME monitor_live_view_under_tmux COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)

@@ -7,6 +7,7 @@
 #include <sstream>
 #include <system_error>
 
+#include "heli/common/realtime.hpp"
 #include "heli/common/topics.hpp"
 
 namespace heli {
@@ -22,6 +23,16 @@ CLI::Validator finite_range(double lo, double hi) {
         return "";
       },
       "FLOAT in " + range.str());
+}
+
+CLI::Validator cpu_list() {
+  return CLI::Validator(
+      [](std::string& value) -> std::string {
+        const int online = online_cpus();
+        if (parse_cpu_list(value, online)) return "";
+        return "not CPUs of this machine (0.." + std::to_string(online - 1) + ") as taskset lists them: 0, 0,1 or 0-1";
+      },
+      "LIST");
 }
 
 std::string record_folder_problem(const std::string& path) {

@@ -12,6 +12,9 @@ namespace heli {
 // with nan is false, and `--duration nan` reached the plant).
 CLI::Validator finite_range(double lo, double hi);
 
+// CPUs of this machine as taskset lists them (--cpu): 0, 0,1 or 0-1.
+CLI::Validator cpu_list();
+
 // A folder to record into (or the folder of FILE.mcap): it must exist or be creatable.
 std::string record_folder_problem(const std::string& path);
 

@@ -33,6 +33,8 @@ namespace {
 struct CommonOptions {
   std::string config_path;
   int domain = -1;
+  int rt_priority = -1;  // -1: realtime.priority of the config
+  std::string cpus;      // "": realtime.cpus of the config
 };
 
 void add_common(CLI::App* cmd, CommonOptions& o) {
@@ -41,10 +43,29 @@ void add_common(CLI::App* cmd, CommonOptions& o) {
   cmd->add_option("--domain", o.domain, "DDS domain id (default: dds.domain of --config, built in 0)")->check(CLI::Range(0, 232));
 }
 
+// The loop's nodes, and heli sim which starts them: how they are scheduled.
+void add_realtime(CLI::App* cmd, CommonOptions& o) {
+  cmd->add_option("--rt-priority", o.rt_priority,
+                  "SCHED_FIFO priority of the loop's nodes, memory locked; 0 = normal (default realtime.priority)")
+      ->check(CLI::Range(0, 99));
+  cmd->add_option("--cpu", o.cpus, "CPUs the loop's nodes run on, e.g. 1 or 0-1 (default realtime.cpus: any)")
+      ->check(heli::cpu_list());
+}
+
 heli::Config load(const CommonOptions& o) {
   heli::Config c = o.config_path.empty() ? heli::default_config() : heli::load_config(o.config_path);
   if (o.domain >= 0) c.dds.domain = o.domain;
+  if (o.rt_priority >= 0) c.realtime.priority = o.rt_priority;
+  if (!o.cpus.empty()) c.realtime.cpus = o.cpus;
   return c;
+}
+
+// Before the node's participant exists, so that the threads Fast DDS starts inherit it.
+void schedule_node(const heli::RealtimeSettings& settings, const std::string& node) {
+  const heli::RealtimeOutcome outcome = heli::apply_realtime(settings);
+  const auto log = heli::node_logger(node);
+  if (!outcome.applied.empty()) log->info("real time: {}", outcome.applied);
+  for (const std::string& refused : outcome.refused) log->warn("real time: {}: running without it", refused);
 }
 
 heli::Scenario scenario_of(const std::string& path, const heli::Config& c) {
@@ -89,6 +110,7 @@ int main(int argc, char** argv) {
   heli::SimOptions sim_options;
   std::string scenario_path;
   add_common(sim, common);
+  add_realtime(sim, common);
   sim->add_option("--scenario", scenario_path, "set-point schedule (YAML); default: the two-step test")->check(CLI::ExistingFile);
   auto* lockstep = sim->add_flag("--lockstep", "advance only when the command arrived (deterministic; default)");
   auto* realtime = sim->add_flag("--realtime", "run on the wall clock, as on the rig");
@@ -117,6 +139,7 @@ int main(int argc, char** argv) {
   heli::PlantNodeOptions plant_options;
   std::string wait_for = "estimator,controller";
   add_common(plant, common);
+  add_realtime(plant, common);
   auto* plant_lockstep = plant->add_flag("--lockstep", "advance only when the command arrived (default)");
   auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
   plant_lockstep->excludes(plant_realtime);
@@ -126,11 +149,13 @@ int main(int argc, char** argv) {
   auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
   heli::EstimatorNodeOptions estimator_options;
   add_common(estimator, common);
+  add_realtime(estimator, common);
   estimator->add_flag("--stay", estimator_options.stay, "once the run is over, wait for the next plant instead of exiting");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
   add_common(controller, common);
+  add_realtime(controller, common);
   controller->add_flag("--wait-setpoints", controller_options.wait_for_setpoints,
                        "be ready only once a complete set-point schedule has arrived");
   controller->add_flag("--standby", controller_options.standby,
@@ -217,6 +242,7 @@ int main(int argc, char** argv) {
   auto* board_sim = app.add_subcommand("board-sim", "the firmware on a virtual board: nonlinear plant, UART on a pseudo-terminal");
   heli::BoardSimOptions board_options;
   add_common(board_sim, common);
+  add_realtime(board_sim, common);
   board_sim->add_option("--link", board_options.link, "keep a symlink to the pty here (stable when the UART is re-plugged)");
   board_sim->add_option("--speed", board_options.speed, "board time per wall time")->check(heli::finite_range(0.1, 20.0));
   board_sim->add_option("--duration", board_options.duration, "s of board time (default: until stopped)")->check(heli::finite_range(0.0, 86400.0));
@@ -226,6 +252,7 @@ int main(int argc, char** argv) {
   heli::GatewayOptions gateway_options;
   std::string gateway_mode = "host", gateway_wait;
   add_common(gateway, common);
+  add_realtime(gateway, common);
   gateway->add_option("--port", gateway_options.port,
                       "serial device, e.g. /dev/ttyACM0 (one that is no terminal is refused; a missing one is waited for)")
       ->required();
@@ -372,6 +399,9 @@ int main(int argc, char** argv) {
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
     if (*arm || *disarm) return heli::send_arm_request(c, bool(*arm), arm_timeout);
     heli::install_stop_handlers();
+    for (auto [cmd, node] : {std::pair{plant, "plant"}, {estimator, "estimator"}, {controller, "controller"},
+                             {gateway, "gateway"}, {board_sim, "board"}})
+      if (*cmd) schedule_node(c.realtime, controller_options.standby && cmd == controller ? "standby" : node);
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;
       if (plant->count("--duration") == 0) plant_options.duration = c.duration;

@@ -19,7 +19,9 @@ Percentiles percentiles(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const auto at = [&](double q) { return v[std::size_t(std::ceil(q * (v.size() - 1)))]; };
   p.median = at(0.5);
+  p.p90 = at(0.9);
   p.p99 = at(0.99);
+  p.p999 = at(0.999);
   p.max = v.back();
   return p;
 }
@@ -329,8 +331,11 @@ void print_run_summary(std::ostream& out, const RunSummary& s, const std::string
                 s.solve_time.median * 1e6, s.solve_time.p99 * 1e6, s.solve_time.max * 1e6);
   out << line;
   if (s.command_latency.count > 0) {
-    std::snprintf(line, sizeof line, "measurement -> command at the plant: median %.0f us, p99 %.0f us, max %.0f us\n",
-                  s.command_latency.median * 1e6, s.command_latency.p99 * 1e6, s.command_latency.max * 1e6);
+    const Percentiles& l = s.command_latency;
+    std::snprintf(line, sizeof line,
+                  "measurement -> command at the plant: median %.0f us, p90 %.0f us, p99 %.0f us, p99.9 %.0f us, "
+                  "max %.0f us (%zu samples)\n",
+                  l.median * 1e6, l.p90 * 1e6, l.p99 * 1e6, l.p999 * 1e6, l.max * 1e6, l.count);
     out << line;
   }
   out << "recorded in " << dir << "\n";

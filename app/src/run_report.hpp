@@ -13,7 +13,7 @@
 namespace heli {
 
 struct Percentiles {
-  double median = 0, p99 = 0, max = 0;
+  double median = 0, p90 = 0, p99 = 0, p999 = 0, max = 0;
   std::size_t count = 0;
 };
 

@@ -251,6 +251,10 @@ TextRule optional(TextRule rule) {
   return {"'' or " + rule.text, [accepts = rule.accepts](const std::string& s) { return s.empty() || accepts(s); }};
 }
 TextRule ipv4_address() { return {"an IPv4 address (192.168.1.20)", is_ipv4}; }
+TextRule cpu_list() {
+  return {"'' or CPUs of this machine as taskset lists them (0, 0,1 or 0-" + std::to_string(online_cpus() - 1) + ")",
+          [](const std::string& s) { return s.empty() || parse_cpu_list(s, online_cpus()).has_value(); }};
+}
 TextRule ipv4_peer() {
   return {"an IPv4 address, with an optional :PORT (192.168.1.20 or 192.168.1.20:7412)",
           [](const std::string& s) { return is_ipv4_and_port(s, false); }};
@@ -409,8 +413,8 @@ std::vector<Param> build_params() {
        "domain's ports of the first participants of each host)",
        at<&C::dds, &DdsSettings::initial_peers>, {}, false, ipv4_peer()},
       {"dds.discovery_server", "-", any(),
-       "ADDRESS[:PORT] (default port 11811) of a Fast DDS discovery server (`fastdds discovery -i 0 -l "
-       "ADDRESS -p PORT`) to discover through instead of multicast; '' = multicast (and initial_peers)",
+       "ADDRESS[:PORT] (default port 11811) of a Fast DDS discovery server (`fastdds discovery -i 0 -p "
+       "PORT`) to discover through instead of multicast; '' = multicast (and initial_peers)",
        at<&C::dds, &DdsSettings::discovery_server>, {}, false, optional(ipv4_peer())},
       {"dds.security.dir", "-", any(),
        "directory made by `heli keys init DIR`: DDS Security (authentication, access control, "
@@ -431,6 +435,13 @@ std::vector<Param> build_params() {
       {"faults.delay_ms", "ms", closed(0, 1000),
        "added to every datagram each node receives (delay injection; needs dds.transport udp)",
        at<&C::dds, &DdsSettings::faults, &LinkFaults::delay_ms>},
+      {"realtime.priority", "-", closed(0, 99),
+       "SCHED_FIFO priority of the loop's nodes (plant, estimator, controller, gateway, board sim), with "
+       "their memory locked; 0 = the normal scheduler. Not permitted (no root, CAP_SYS_NICE or rtprio "
+       "limit): a warning, and the node runs on normally",
+       at<&C::realtime, &RealtimeSettings::priority>},
+      {"realtime.cpus", "-", any(), "CPUs the loop's nodes may run on ('' = any)",
+       at<&C::realtime, &RealtimeSettings::cpus>, {}, false, cpu_list()},
   };
   t.insert(t.end(), rest.begin(), rest.end());
   return t;
@@ -465,6 +476,7 @@ const char* section_description(const std::string& section) {
       {"run", "the run"},
       {"dds", "Fast DDS"},
       {"faults", "loss and delay injected on the network, for tests"},
+      {"realtime", "real-time scheduling (heli sim and the nodes: --rt-priority, --cpu)"},
   };
   for (const auto& [name, text] : table)
     if (name == section) return text.c_str();

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "heli/common/dds_settings.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/controller/incremental_mpc.hpp"
 #include "heli/controller/reference.hpp"
 #include "heli/estimator/estimators.hpp"
@@ -52,6 +53,7 @@ struct Config {
   double estimate_timeout = 0.2;  // s, controller: no estimate for this long -> stop commanding
   double duration = 60.0;         // s, default run length when no scenario says otherwise
   DdsSettings dds;
+  RealtimeSettings realtime;      // of the loop's node processes
 };
 
 // A config error names the key, the value and the rule it breaks.

@@ -1,0 +1,67 @@
+#include "heli/common/realtime.hpp"
+
+#include <sched.h>
+#include <sys/mman.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <sstream>
+
+namespace heli {
+
+int online_cpus() { return int(sysconf(_SC_NPROCESSORS_ONLN)); }
+
+std::optional<std::vector<int>> parse_cpu_list(const std::string& text, int online) {
+  std::vector<int> cpus;
+  if (text.empty() || text.back() == ',') return std::nullopt;  // getline drops a last empty item
+  std::stringstream items(text);
+  std::string item;
+  while (std::getline(items, item, ',')) {
+    int first = -1, last = -1;
+    char dash = 0, extra = 0;
+    const int n = std::sscanf(item.c_str(), "%d%c%d%c", &first, &dash, &last, &extra);
+    if (n == 1) last = first;
+    else if (n != 3 || dash != '-') return std::nullopt;
+    if (first < 0 || last < first || last >= online) return std::nullopt;
+    for (int c = first; c <= last; ++c) cpus.push_back(c);
+  }
+  if (cpus.empty()) return std::nullopt;
+  return cpus;
+}
+
+namespace {
+
+std::string why_not(int error) {
+  return error == EPERM ? "not permitted (needs root, CAP_SYS_NICE or an rtprio limit)" : std::strerror(error);
+}
+
+}  // namespace
+
+RealtimeOutcome apply_realtime(const RealtimeSettings& settings) {
+  RealtimeOutcome out;
+  std::string applied;
+  if (!settings.cpus.empty()) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    for (int c : parse_cpu_list(settings.cpus, online_cpus()).value_or(std::vector<int>{})) CPU_SET(c, &set);
+    if (sched_setaffinity(0, sizeof set, &set) == 0) applied += "on CPUs " + settings.cpus;
+    else out.refused.push_back("CPU affinity " + settings.cpus + ": " + why_not(errno));
+  }
+  if (settings.priority > 0) {
+    sched_param param{};
+    param.sched_priority = settings.priority;
+    if (sched_setscheduler(0, SCHED_FIFO, &param) == 0)
+      applied += std::string(applied.empty() ? "" : ", ") + "SCHED_FIFO priority " + std::to_string(settings.priority);
+    else
+      out.refused.push_back("SCHED_FIFO priority " + std::to_string(settings.priority) + ": " + why_not(errno));
+    // No page fault in the loop: what is mapped now and later stays in RAM.
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) applied += std::string(applied.empty() ? "" : ", ") + "memory locked";
+    else out.refused.push_back("memory locking: " + why_not(errno));
+  }
+  out.applied = applied;
+  return out;
+}
+
+}  // namespace heli

@@ -1,0 +1,98 @@
+// Real-time scheduling of the loop's nodes (realtime.*, --rt-priority, --cpu): CPU lists, the
+// scheduler a process really gets, a real-time run whose nodes say they run SCHED_FIFO with
+// locked memory, and bad lists and priorities refused before anything starts.
+#include <gtest/gtest.h>
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <fstream>
+#include <iterator>
+
+#include "e2e_support.hpp"
+#include "heli/common/realtime.hpp"
+
+namespace heli {
+namespace {
+
+using test::Process;
+
+std::string read_file(const std::string& path) {
+  std::ifstream in(path);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+TEST(Realtime, CpuListsAsTasksetWritesThem) {
+  EXPECT_EQ(parse_cpu_list("0", 2), (std::vector<int>{0}));
+  EXPECT_EQ(parse_cpu_list("0,1", 2), (std::vector<int>{0, 1}));
+  EXPECT_EQ(parse_cpu_list("1-3,0", 4), (std::vector<int>{1, 2, 3, 0}));
+  for (const char* bad : {"", "2", "0-2", "1-0", "-1", "a", "0,", "0-", "0x", "0,,1", "1.5"})
+    EXPECT_FALSE(parse_cpu_list(bad, 2).has_value()) << "'" << bad << "'";
+}
+
+// As root (CI): the calling process runs SCHED_FIFO at the priority, on the CPU; then back.
+TEST(Realtime, ApplyingSetsTheSchedulerAffinityAndLocksMemory) {
+  const RealtimeOutcome outcome = apply_realtime({7, "0"});
+  ASSERT_TRUE(outcome.refused.empty()) << outcome.refused.front();
+  EXPECT_EQ(outcome.applied, "on CPUs 0, SCHED_FIFO priority 7, memory locked");
+  EXPECT_EQ(sched_getscheduler(0), SCHED_FIFO);
+  sched_param param{};
+  ASSERT_EQ(sched_getparam(0, &param), 0);
+  EXPECT_EQ(param.sched_priority, 7);
+  cpu_set_t set;
+  ASSERT_EQ(sched_getaffinity(0, sizeof set, &set), 0);
+  EXPECT_EQ(CPU_COUNT(&set), 1);
+  EXPECT_TRUE(CPU_ISSET(0, &set));
+
+  sched_param normal{};
+  ASSERT_EQ(sched_setscheduler(0, SCHED_OTHER, &normal), 0);
+  munlockall();
+  CPU_ZERO(&set);
+  for (int c = 0; c < online_cpus(); ++c) CPU_SET(c, &set);
+  ASSERT_EQ(sched_setaffinity(0, sizeof set, &set), 0);
+  EXPECT_TRUE(apply_realtime({}).applied.empty());  // nothing asked, nothing done
+}
+
+TEST(Realtime, ARealTimeRunOnSchedFifoAndItsLatencyHistogram) {
+  const std::string dir = test::make_test_dir("rt");
+  const std::string config = test::domain_config(dir, 141);
+  const std::string scenario =
+      test::write_file(dir + "/short.yaml", "duration: 3\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 1, theta: 0.1, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--rt-priority", "5", "--cpu", "0", "--config", config, "--scenario", scenario,
+               "--record", dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(90));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  for (const char* node : {"plant", "estimator", "controller"})
+    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: real time: on CPUs 0, SCHED_FIFO priority 5, memory locked"),
+              std::string::npos)
+        << node << ":\n" << sim.err();
+  EXPECT_NE(sim.out().find("measurement -> command at the plant: median "), std::string::npos) << sim.out();
+  EXPECT_NE(sim.out().find(" us, p90 "), std::string::npos) << sim.out();
+  EXPECT_NE(sim.out().find(" us, p99.9 "), std::string::npos) << sim.out();
+  // The run's config carries them, so hand-started nodes of the same run get them too.
+  const std::string recorded = read_file(dir + "/run/config.yaml");
+  EXPECT_NE(recorded.find("priority: 5"), std::string::npos) << recorded;
+}
+
+TEST(Realtime, BadPrioritiesAndCpuListsAreRefusedBeforeAnythingStarts) {
+  const std::string dir = test::make_test_dir("rt-bad");
+  const std::string nine = test::write_file(dir + "/nine.yaml", "realtime: {cpus: '0-9'}\n");
+  const std::string high = test::write_file(dir + "/high.yaml", "realtime: {priority: 100}\n");
+  const std::vector<std::pair<std::vector<std::string>, std::string>> cases = {
+      {{"sim", "--cpu", "9"}, "--cpu"},
+      {{"plant", "--cpu", "0-"}, "--cpu"},
+      {{"controller", "--rt-priority", "100"}, "--rt-priority"},
+      {{"sim", "--config", nine}, "realtime.cpus"},
+      {{"estimator", "--config", high}, "realtime.priority"},
+  };
+  for (const auto& [args, culprit] : cases) {
+    Process p(args, dir, "bad");
+    ASSERT_TRUE(p.wait(30));
+    EXPECT_EQ(p.exit_code(), 2) << args[0] << " " << args[1] << ": " << p.err();
+    EXPECT_NE(p.err().find(culprit), std::string::npos) << p.err();
+    EXPECT_EQ(p.err().find("starting"), std::string::npos) << "a node started: " << p.err();
+  }
+}
+
+}  // namespace
+}  // namespace heli
