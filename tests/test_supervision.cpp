@@ -260,11 +260,14 @@ TEST(Supervision, ALockstepRecordingIsCompleteBesideTwoCpuHogs) {
   expect_complete_recording(dir + "/run", 1201, true);  // the 60 s two-step test at 20 Hz
 }
 
+// The loop's nodes run SCHED_FIFO, as a real-time loop on a busy machine should (at the normal
+// scheduler a starved controller once missed the 200 ms timeout, with the suite beside the hogs);
+// the recorder, whose completeness this checks, stays on the normal scheduler beside the hogs.
 TEST(Supervision, ARealTimeRecordingIsCompleteBesideTwoCpuHogs) {
   const std::string dir = test::make_test_dir("hogs-realtime");
   CpuHog a, b;
-  Process sim({"sim", "--realtime", "--config", domain_config(dir, 111), "--scenario", scenario_file(dir, 20), "--record",
-               dir + "/run"},
+  Process sim({"sim", "--realtime", "--rt-priority", "10", "--config", domain_config(dir, 111), "--scenario",
+               scenario_file(dir, 20), "--record", dir + "/run"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(120));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
