@@ -5,7 +5,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake pkg-config git
-  libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools libssl-dev cyclonedds-dev cyclonedds-tools
+  libfastrtps-dev libfastcdr-dev fastddsgen fastdds-tools libssl-dev openssl cyclonedds-dev cyclonedds-tools
   libeigen3-dev libbullet-dev
   libyaml-cpp-dev libcli11-dev nlohmann-json3-dev libspdlog-dev libfmt-dev
   libwebsocketpp-dev libasio-dev nodejs
