@@ -36,6 +36,8 @@ namespace {
 using topics::NodeStateValue;
 
 constexpr int kNodeNice = -10;
+// s between two turns of the launcher's loop (each waits 5 ms) that mean it was not running.
+constexpr double kSelfStall = 0.25;
 const char* const kFaultNodes[] = {"plant", "estimator", "controller", "standby", "setpoints", "recorder", "gateway", "board"};
 const char* const kFaultActions[] = {"kill", "stop", "cont", "restart"};
 
@@ -505,6 +507,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   Child& driver = *find(children, on_board ? "gateway" : "plant");
   Child& recorder = *find(children, "recorder");
   std::vector<bool> injected(options.faults.size(), false);
+  double last_turn = wall_seconds(), judge_heartbeats_from = 0;
   while (!stop_requested()) {
     watch.poll();
     for (std::size_t i = 0; i < options.faults.size(); ++i) {
@@ -536,9 +539,15 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       stop(children, {}, 5.0);
       return code;
     }
+    // While this launcher itself was not running (the whole machine stalled: two runs on one
+    // machine once called a node frozen at the same instant), every lease ran out; heartbeats
+    // are judged again one lease after it runs on, by when a live node has asserted its own.
+    const double now = wall_seconds();
+    if (now - last_turn > kSelfStall) judge_heartbeats_from = now + topics::kHeartbeatLease;
+    last_turn = now;
     Child* frozen = nullptr;
     for (Child& c : children)
-      if (!c.exited && watch.frozen(c.name)) frozen = &c;
+      if (!c.exited && now >= judge_heartbeats_from && watch.frozen(c.name)) frozen = &c;
     if (frozen != nullptr) {
       const bool replaced = hand_over_to_standby(children, *frozen, watch);
       log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s{}: {}", frozen->name, frozen->pid,
