@@ -177,23 +177,23 @@ TEST(Security, AMissingExpiredOrForeignFileStopsTheNodeNamingTheFile) {
   ASSERT_TRUE(init.wait(120));
   ASSERT_EQ(init.exit_code(), 0) << init.err();
 
+  // The tools node's `file`, replaced by the one of another key folder.
+  const auto from_other = [&](const std::string& file) {
+    return [&other, file](const std::string& d) {
+      fs::copy_file(other + "/tools/" + file, d + "/tools/" + file, fs::copy_options::overwrite_existing);
+    };
+  };
   EXPECT_NE(refused("missing", [](const std::string& d) { fs::remove(d + "/tools/key.pem"); })
                 .find("topics/key.pem: no such file"),
             std::string::npos);
   EXPECT_NE(refused("expired", [](const std::string& d) { write_expired_certificate(d, d + "/tools/cert.pem"); })
                 .find("topics/cert.pem: expired on"),
             std::string::npos);
-  EXPECT_NE(refused("foreign-cert", [&](const std::string& d) {
-              fs::copy_file(other + "/tools/cert.pem", d + "/tools/cert.pem", fs::copy_options::overwrite_existing);
-            }).find("topics/cert.pem: not issued by ca.pem"),
+  EXPECT_NE(refused("foreign-cert", from_other("cert.pem")).find("topics/cert.pem: not issued by ca.pem"),
             std::string::npos);
-  EXPECT_NE(refused("foreign-key", [&](const std::string& d) {
-              fs::copy_file(other + "/tools/key.pem", d + "/tools/key.pem", fs::copy_options::overwrite_existing);
-            }).find("topics/key.pem: not the key of"),
+  EXPECT_NE(refused("foreign-key", from_other("key.pem")).find("topics/key.pem: not the key of"),
             std::string::npos);
-  EXPECT_NE(refused("foreign-permissions", [&](const std::string& d) {
-              fs::copy_file(other + "/tools/permissions.p7s", d + "/tools/permissions.p7s", fs::copy_options::overwrite_existing);
-            }).find("topics/permissions.p7s: not signed by the CA"),
+  EXPECT_NE(refused("foreign-permissions", from_other("permissions.p7s")).find("topics/permissions.p7s: not signed by the CA"),
             std::string::npos);
   EXPECT_NE(refused("edited-governance", [&](const std::string& d) {
               std::string text = Process::slurp(d + "/governance.p7s");

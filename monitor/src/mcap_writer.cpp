@@ -121,8 +121,6 @@ McapWriter::McapWriter(const std::string& path, Options options) : path_(path), 
   b.str(options_.library);
   b.end(r);
   emit(out);
-  std::fflush(file_);
-  check_io();
 }
 
 McapWriter::~McapWriter() {
@@ -202,8 +200,6 @@ void McapWriter::write_attachment(const std::string& name, const std::string& me
   b.end(r);
   attachment_indexes_.push_back({offset_, out.size(), log_time, create_time, data.size(), name, media_type});
   emit(out);
-  std::fflush(file_);
-  check_io();
 }
 
 void McapWriter::write_metadata(const std::string& name, const std::map<std::string, std::string>& entries) {
@@ -222,8 +218,6 @@ void McapWriter::write_metadata(const std::string& name, const std::map<std::str
   b.end(r);
   metadata_indexes_.push_back({offset_, out.size(), name});
   emit(out);
-  std::fflush(file_);
-  check_io();
 }
 
 void McapWriter::poll() {
@@ -266,8 +260,6 @@ void McapWriter::close_chunk() {
   }
   index.index_length = out.size() - index.length;
   emit(out);
-  std::fflush(file_);
-  check_io();
   chunk_indexes_.push_back(std::move(index));
   chunk_.clear();
   chunk_index_.clear();
@@ -390,8 +382,6 @@ void McapWriter::finish() {
   b.u32(crc32_update(0, out.data() + summary_begin, out.size() - summary_begin));
   b.raw(kMagic, 8);
   emit(out);
-  std::fflush(file_);
-  check_io();
 }
 
 void McapWriter::emit(const std::vector<std::uint8_t>& bytes) {
@@ -399,6 +389,8 @@ void McapWriter::emit(const std::vector<std::uint8_t>& bytes) {
     throw std::runtime_error("cannot write " + path_ + ": " + std::strerror(errno));
   if (!finished_) data_crc_ = crc32_update(data_crc_, bytes.data(), bytes.size());
   offset_ += bytes.size();
+  std::fflush(file_);  // each record reaches the file whole: a killed recorder leaves readable records
+  check_io();
 }
 
 void McapWriter::check_io() {

@@ -92,7 +92,7 @@ class McapWriter {
     std::vector<std::pair<std::uint16_t, std::uint64_t>> index_offsets;
   };
 
-  void emit(const std::vector<std::uint8_t>& bytes);  // to the file, counted and CRC'd
+  void emit(const std::vector<std::uint8_t>& bytes);  // to the file, counted, CRC'd and flushed
   void check_io();
 
   std::string path_;
