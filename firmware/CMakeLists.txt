@@ -5,6 +5,7 @@
 #   heli_k64f.elf/.bin      NXP FRDM-K64F (MK64FN1M0VLL12), the paper's board
 #   heli_qemu.elf           QEMU mps2-an386: the firmware flying a simulated rig (RK4 plant)
 #   heli_qemu_bench.elf     QEMU mps2-an386: instruction counts of IncrementalMpc<float>::step
+#   heli_qemu_horizons_m<M>.elf  QEMU mps2-an386: the step's cost over p for control horizon M
 cmake_minimum_required(VERSION 3.22)
 project(heli_firmware VERSION 0.1.0 LANGUAGES CXX)
 
@@ -117,6 +118,18 @@ target_include_directories(heli_qemu_bench PRIVATE "${CMAKE_CURRENT_BINARY_DIR}/
 vector_check(heli_qemu_bench 48 Default_Handler ${HELI_RESERVED_VECTORS} "${HELI_QEMU_VECTORS}")
 # The QEMU images get the same checks and budgets (the bench carries ~50 KB of QP data).
 
+# The horizon bench (scripts/bench_horizons_m4.sh builds the whole grid): one image per control
+# horizon m, its MPC sized for exactly that m, running every p and sample time of the lists. The
+# default is a smoke grid for ctest: the default tuning's m at three p.
+set(HELI_HORIZON_BENCH_M "5" CACHE STRING "control horizons (1..10) of the horizon bench images")
+set(HELI_HORIZON_BENCH_P "10,50,200" CACHE STRING "prediction horizons (m..1000) each horizon image runs")
+set(HELI_HORIZON_BENCH_TS_US "50000" CACHE STRING "sample times (us) each horizon image runs")
+foreach(m ${HELI_HORIZON_BENCH_M})
+  heli_image(heli_qemu_horizons_m${m} "${CMAKE_CURRENT_SOURCE_DIR}/qemu/mps2.ld" qemu/startup.cpp qemu/horizons_main.cpp)
+  target_compile_definitions(heli_qemu_horizons_m${m} PRIVATE HELI_HORIZON_M=${m}
+    "HELI_HORIZON_P=${HELI_HORIZON_BENCH_P}" "HELI_HORIZON_TS_US=${HELI_HORIZON_BENCH_TS_US}")
+endforeach()
+
 if(HELI_QEMU)
   set(bench_cmd ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu_bench>
                 -DICOUNT=shift=0 -DTIMEOUT=300 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
@@ -124,6 +137,14 @@ if(HELI_QEMU)
                     COMMENT "IncrementalMpc<float>::step instruction counts under QEMU -icount shift=0")
   add_test(NAME qemu_bench COMMAND ${bench_cmd})
   set_tests_properties(qemu_bench PROPERTIES TIMEOUT 320 PASS_REGULAR_EXPRESSION "RESULT: PASS")
+  # The smoke run of the horizon bench: every solve optimal, and configure() and the previewed
+  # step cost more at every larger p (the image's RESULT).
+  foreach(m ${HELI_HORIZON_BENCH_M})
+    add_test(NAME qemu_horizons_m${m}
+             COMMAND ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu_horizons_m${m}>
+                     -DICOUNT=shift=0 -DTIMEOUT=600 -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)
+    set_tests_properties(qemu_horizons_m${m} PROPERTIES TIMEOUT 620 PASS_REGULAR_EXPRESSION "not_optimal=0.*RESULT: PASS")
+  endforeach()
   set(sim_cmd ${CMAKE_COMMAND} -DQEMU=${HELI_QEMU} -DELF=$<TARGET_FILE:heli_qemu>
               -DICOUNT=shift=0,sleep=off -DAPPEND=selftest -DTIMEOUT=300
               -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/run_qemu.cmake)

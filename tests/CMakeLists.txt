@@ -63,6 +63,15 @@ add_test(NAME firmware_cross_build
          COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/firmware_cross_build.sh ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/firmware)
 set_tests_properties(firmware_cross_build PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir)
 
+# scripts/bench_horizons_m4.sh (the README's M4 horizon table) on a 2 x 2 grid at both rates: every
+# image passes (all solves optimal, configure and the previewed step cost more at the larger p),
+# the table names the largest tuning per rate, the CSV and the plot are written; a bad grid exits 2.
+add_test(NAME bench_horizons_m4
+         COMMAND bash -c "set -e; s=$0; d=$1; \"$s\" --build-dir \"$d\" --m 1,5 --p 10,200 && test -s \"$d/horizons_m4.png\" && test $(wc -l < \"$d/horizons_m4.csv\") -eq 9; rc=0; \"$s\" --m 1,11 --build-dir \"$d\" || rc=$?; test $rc -eq 2"
+                 ${PROJECT_SOURCE_DIR}/scripts/bench_horizons_m4.sh ${CMAKE_BINARY_DIR}/firmware-horizons-test)
+set_tests_properties(bench_horizons_m4 PROPERTIES TIMEOUT 900 PASS_REGULAR_EXPRESSION
+  "Ts = 50 ms.*  10   1 .*  10   5 .* 200   5 .*Ts = 2 ms.*largest tuning at 20 Hz \\(Ts 50 ms\\): p = 200, m = 5.*largest tuning at 500 Hz.*--m 11: must be in \\[1, 10\\]")
+
 # scripts/bench.sh (the README's table of speed figures) on this build tree: every row is printed;
 # no time is asserted (benchmarks measure, tests do not).
 add_test(NAME discovery_server COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.sh $<TARGET_FILE:heli>

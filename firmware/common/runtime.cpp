@@ -15,14 +15,13 @@ namespace heli::rt {
 
 namespace {
 constexpr std::uint32_t kPaint = 0x5AA5C33Cu;
+}  // namespace
 
-// Paints the stack below the current frame (the frame of Reset_Handler/init() is near the top).
 __attribute__((noinline)) void paint_stack() {
   std::uint32_t* sp;
   __asm volatile("mov %0, sp" : "=r"(sp));
   for (std::uint32_t* p = __stack_bottom; p < sp - 16; ++p) *p = kPaint;
 }
-}  // namespace
 
 void init() {
   // FPU: full access to CP10/CP11 (ARMv7-M B3.2.20), before the first float instruction.

@@ -12,7 +12,10 @@ void init();
 // handler stack (MSP, the initial SP of the vector table), so that a main stack overflow still
 // leaves the fault handler a stack. `after` gets main()'s return value; it must not return.
 extern "C" [[noreturn]] void heli_run_main(void (*after)(int));
-// Main-stack words never written since init() (the stack is painted there): free stack in bytes.
+// Paints the main stack below the caller's frame (init() does it once; a bench repaints it to
+// measure one call's high-water mark). It must run on the main stack, in main() or below.
+void paint_stack();
+// Main-stack words never written since the last paint: free stack in bytes.
 std::uint32_t stack_free_bytes();
 std::uint32_t stack_size_bytes();
 

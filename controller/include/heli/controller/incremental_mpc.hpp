@@ -74,10 +74,15 @@ void for_each_prediction_row(const IncrementalModel& model, int p, int m, Visito
   }
 }
 
-template <typename Scalar>
+// MaxControlHorizon sizes every member (p is never stored): the firmware's horizon bench builds
+// one image per m with exactly the memory that m needs.
+template <typename Scalar, int MaxControlHorizon = kMaxControlHorizon>
 class IncrementalMpc {
+  static_assert(MaxControlHorizon >= 1 && MaxControlHorizon <= kMaxControlHorizon, "m in [1, 10]");
+  static constexpr int kMaxVars = kInputs * MaxControlHorizon;
+
  public:
-  using Qp = DualActiveSetQp<Scalar, kMaxDecisionVariables, kMaxDecisionVariables>;
+  using Qp = DualActiveSetQp<Scalar, kMaxVars, kMaxVars>;
   using Vector = typename Qp::Vector;
   using IncrementalState = Eigen::Matrix<Scalar, kIncrementalStates, 1>;
   using Output = Eigen::Matrix<Scalar, kOutputs, 1>;
@@ -98,19 +103,17 @@ class IncrementalMpc {
   bool configure(const IncrementalModel& model, const MpcTuning& tuning) {
     const int p = tuning.prediction_horizon, m = tuning.control_horizon;
     configured_ = false;
-    if (m < 1 || m > kMaxControlHorizon || p < m) return false;
+    if (m < 1 || m > MaxControlHorizon || p < m) return false;
     const int nv = kInputs * m;
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxDecisionVariables,
-                  kMaxDecisionVariables>
-        H = Eigen::MatrixXd::Zero(nv, nv);
-    Eigen::Matrix<double, Eigen::Dynamic, kIncrementalStates, 0, kMaxDecisionVariables,
-                  kIncrementalStates>
-        Fx = Eigen::MatrixXd::Zero(nv, kIncrementalStates);
-    Eigen::Matrix<double, Eigen::Dynamic, kOutputs, 0, kMaxDecisionVariables, kOutputs> Fsp =
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxVars, kMaxVars> H =
+        Eigen::MatrixXd::Zero(nv, nv);
+    Eigen::Matrix<double, Eigen::Dynamic, kIncrementalStates, 0, kMaxVars, kIncrementalStates> Fx =
+        Eigen::MatrixXd::Zero(nv, kIncrementalStates);
+    Eigen::Matrix<double, Eigen::Dynamic, kOutputs, 0, kMaxVars, kOutputs> Fsp =
         Eigen::MatrixXd::Zero(nv, kOutputs);
     const Eigen::Matrix<double, kOutputs, 1> q(tuning.Q[0], tuning.Q[1]);
     for_each_prediction_row(model, p, m, [&](int, const PredictionRow& psi, const ThetaRow& theta) {
-      const Eigen::Matrix<double, Eigen::Dynamic, kOutputs, 0, kMaxDecisionVariables, kOutputs>
+      const Eigen::Matrix<double, Eigen::Dynamic, kOutputs, 0, kMaxVars, kOutputs>
           thetaQ = theta.transpose() * q.asDiagonal();
       H.noalias() += thetaQ.lazyProduct(theta);
       Fx.noalias() += thetaQ.lazyProduct(psi);
@@ -221,8 +224,8 @@ class IncrementalMpc {
   MpcTuning tuning_;
   Qp qp_;
   typename Qp::Matrix H_;
-  Eigen::Matrix<Scalar, Eigen::Dynamic, kIncrementalStates, 0, kMaxDecisionVariables, kIncrementalStates> Fx_;
-  Eigen::Matrix<Scalar, Eigen::Dynamic, kOutputs, 0, kMaxDecisionVariables, kOutputs> Fsp_;
+  Eigen::Matrix<Scalar, Eigen::Dynamic, kIncrementalStates, 0, kMaxVars, kIncrementalStates> Fx_;
+  Eigen::Matrix<Scalar, Eigen::Dynamic, kOutputs, 0, kMaxVars, kOutputs> Fsp_;
   Eigen::Matrix<Scalar, kIncrementalStates, kIncrementalStates> At_;  // for the preview recursion
   Eigen::Matrix<Scalar, kInputs, kIncrementalStates> Bt_;
   Eigen::Matrix<Scalar, kIncrementalStates, kOutputs> CtQ_;
