@@ -61,7 +61,7 @@ for m in ${ms//,/ }; do
   elf="$build/heli_qemu_horizons_m$m.elf"
   out="$build/horizons_m$m.out"
   qemu-system-arm -M mps2-an386 -display none -monitor none -serial stdio -semihosting-config enable=on,target=native \
-    -no-reboot -icount shift=0 -kernel "$elf" | tr -d '\r' > "$out" ||
+    -no-reboot -icount shift=0 -kernel "$elf" < /dev/null | tr -d '\r' > "$out" ||
     { echo "bench_horizons_m4.sh: $elf failed under QEMU:" >&2; cat "$out" >&2; exit 1; }
   grep -q "RESULT: PASS" "$out" || { echo "bench_horizons_m4.sh: $elf: no RESULT: PASS" >&2; cat "$out" >&2; exit 1; }
   read -r text data bss < <(arm-none-eabi-size -B -d "$elf" | awk 'NR == 2 { print $1, $2, $3 }')

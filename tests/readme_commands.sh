@@ -25,6 +25,7 @@ skip_reason() {
       echo "the firmware build, its checks and QEMU runs: test firmware_cross_build" ;;
     "ctest --test-dir build -R firmware_cross_build -V") echo "is test firmware_cross_build" ;;
     "./scripts/bench.sh") echo "builds Release into build and times it: test bench_script" ;;
+    "scripts/bench_horizons_m4.sh") echo "the whole grid (36 QEMU points, 6 images): test bench_horizons_m4 runs it on a 2 x 2 grid" ;;
     "heli setpoint --config secure.yaml --theta 0.1 --psi 0")
       echo "needs the secured run flying: test Security.WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint" ;;
     "A\$ "* | "B\$ "*)
