@@ -71,10 +71,11 @@ TEST(BoardFault, TheRecordIsDescribedWithTheRegisterBitsByName) {
 }
 
 TEST(BoardDiagnostics, TheGatewaySaysWhichCounterGrew) {
-  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4}, {1, 2, 3, 4}), "");
-  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4}, {1, 5, 3, 5}), "+3 tick overruns, +1 frames out dropped");
-  EXPECT_EQ(diagnostics_growth({0, 0, 0, 0}, {7, 0, 2, 0}), "+7 encoder errors (illegal quadrature transitions), +2 bytes in dropped");
-  EXPECT_EQ(diagnostics_growth({9, 9, 9, 9}, {0, 0, 0, 0}), "") << "a restarted board counts from 0";
+  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4, 5}, {1, 2, 3, 4, 5}), "");
+  EXPECT_EQ(diagnostics_growth({1, 2, 3, 4, 5}, {1, 5, 3, 5, 5}), "+3 tick overruns, +1 frames out dropped");
+  EXPECT_EQ(diagnostics_growth({0, 0, 0, 0, 0}, {7, 0, 2, 0, 0}), "+7 encoder errors (illegal quadrature transitions), +2 bytes in dropped");
+  EXPECT_EQ(diagnostics_growth({0, 0, 0, 0, 1}, {0, 0, 0, 0, 4}), "+3 samples flown on the plan (their command was missing)");
+  EXPECT_EQ(diagnostics_growth({9, 9, 9, 9, 9}, {0, 0, 0, 0, 0}), "") << "a restarted board counts from 0";
 }
 
 }  // namespace

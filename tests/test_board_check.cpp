@@ -149,7 +149,7 @@ TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
   start(rig);
   Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "1"});
   ASSERT_TRUE(check.expect(R"(\[1/6\] link)")) << check.screen();
-  ASSERT_TRUE(check.expect(R"(PASS: protocol version 1, board disarmed)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(PASS: protocol version 2, board disarmed)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[2/6\] last fault record\s+PASS: none)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder: lift the nose)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
@@ -173,7 +173,7 @@ TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
   ASSERT_TRUE(check.expect(R"(did the yaw propeller spin\? \(y/n\))")) << check.screen();
   check.type("y");
   EXPECT_EQ(check.exit_code(), 0) << check.screen();
-  for (const char* line : {R"(link +PASS  protocol version 1)", R"(fault record +PASS  none)", R"(pitch encoder +PASS  \+22[78] counts)",
+  for (const char* line : {R"(link +PASS  protocol version 2)", R"(fault record +PASS  none)", R"(pitch encoder +PASS  \+22[78] counts)",
                            R"(yaw encoder +PASS  \+34[012] counts)", R"(pitch motor +PASS  10\.0 % applied and seen turning)",
                            R"(yaw motor +PASS  10\.0 % applied and seen turning)"})
     EXPECT_TRUE(std::regex_search(check.screen(), std::regex(line))) << line << "\n" << check.screen();
@@ -300,7 +300,7 @@ class PlayedBoard {
         m.fault_report = {3, 1u << 25, 1u << 30, 0, 0, 0x00002F41u, 0x00002F2Du, 0x61000000u, 1};
         send(m);
         m.id = proto::MsgId::diagnostics;
-        m.diagnostics = {encoder_errors.load(), 0, 0, 0};
+        m.diagnostics = {encoder_errors.load(), 0, 0, 0, 0};
         send(m);
       }
       std::uint8_t from_host[256];
@@ -344,7 +344,7 @@ TEST(BoardCheck, RunsAtAFastBaudRateAndAKeyAtAPromptAborts) {
   start(rig);
   Terminal check({"board", "check", "--port", rig.board.link(), "--baud", "500000"});
   ASSERT_TRUE(check.expect(R"(on .*board\.pty at 500000 baud)")) << check.screen();
-  ASSERT_TRUE(check.expect(R"(PASS: protocol version 1)")) << check.screen();
+  ASSERT_TRUE(check.expect(R"(PASS: protocol version 2)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
   check.type("q");
   EXPECT_EQ(check.exit_code(), 3) << check.screen();

@@ -1,9 +1,12 @@
 // The board side end to end: gateway <-> pseudo-terminal <-> virtual board (the firmware core on
 // the nonlinear plant), in both modes; an unplugged UART and a killed controller end in the
-// board's failsafe within the 200 ms link timeout, and the gateway reconnects.
+// board's failsafe within the 200 ms link timeout, and the gateway reconnects; commands lost
+// before the gateway are flown on the plan of the command before.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <regex>
 
 #include "heli/monitor/csv_table.hpp"
@@ -147,6 +150,45 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   for (std::size_t i = 0; i < stamp.size(); ++i)
     if (stamp[i] >= off_at) EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
   expect_decisions_certified(dir + "/run", config);
+}
+
+// Commands lost on their way to the gateway (faults.drop_percent: 4 % of the datagrams it
+// receives, at random) never reach the board, which flies each such sample on the plan the
+// command before carried: the flight goes on without a failsafe, and the gateway says how many
+// samples that took (link_status board_plan_samples). A board without the plan, or a gateway not
+// forwarding it, fails safe at the first lost command; 4 lost in a row (0.2 s) would still be one.
+TEST(BoardEndToEnd, CommandsLostBeforeTheGatewayAreFlownOnThePlanWithoutAFailsafe) {
+  const std::string dir = test::make_test_dir("vb-lossy");
+  const std::string config = domain_config(dir, 57), link = dir + "/board.pty";
+  const std::string lossy = test::write_file(dir + "/gateway.yaml", "dds: {domain: 57}\nfaults: {drop_percent: 4}\n");
+  const std::string scenario =
+      test::write_file(dir + "/step.yaml", "duration: 15\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 1, theta: 0.15, psi: 0}\n");
+  Process board({"board-sim", "--config", config, "--link", link}, dir, "board");
+  Process recorder({"monitor", "--config", config, "--record", dir + "/run", "--quiet"}, dir, "recorder");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config, "--wait-setpoints"}, dir, "controller");
+  Process setpoints({"scenario", "--config", config, "--scenario", scenario}, dir, "setpoints");
+  Process gateway({"gateway", "--config", lossy, "--port", link, "--duration", "15", "--wait-for",
+                   "estimator,controller,recorder,setpoints"},
+                  dir, "gateway");
+  ASSERT_TRUE(gateway.wait(120));
+  EXPECT_EQ(gateway.exit_code(), 0) << gateway.err();
+  for (Process* p : {&setpoints, &controller, &estimator, &recorder, &board}) p->signal(SIGTERM);
+  for (Process* p : {&setpoints, &controller, &estimator, &recorder, &board}) ASSERT_TRUE(p->wait(15));
+
+  const CsvTable link_status = CsvTable::read(dir + "/run/link_status.csv");
+  ASSERT_GT(link_status.rows(), 5u);
+  const std::vector<double>& states = link_status.column("board_state");
+  EXPECT_EQ(std::count(states.begin(), states.end(), 3.0), 0) << "the board failed safe: " << gateway.err();
+  const double planned = link_status.column("board_plan_samples").back();
+  std::printf("samples flown on the plan: %.0f of 300\n", planned);
+  EXPECT_GT(planned, 0.0) << "no command was lost, or the board did not fly the plan: " << gateway.err();
+  EXPECT_LT(planned, 150.0);  // ~4 % of 300 samples (more if commands came late), not every one
+  EXPECT_NE(gateway.err().find("samples flown on the plan (their command was missing)"), std::string::npos) << gateway.err();
+  const CsvTable measured = CsvTable::read(dir + "/run/measurement.csv");
+  EXPECT_LT(std::abs(at(measured, "theta", 14.9) - 0.15), 0.02);
+  EXPECT_LT(std::abs(at(measured, "psi", 14.9)), 0.02);
+  expect_commands_within_limits(CsvTable::read(dir + "/run/actuator_command.csv"));
 }
 
 }  // namespace

@@ -1,6 +1,6 @@
 // The portable firmware core on a scripted board: its state machine, the link timeout, the
-// clamp and rate limit on every motor output, the on-board MPC's telemetry, and garbage on the
-// UART.
+// clamp and rate limit on every motor output, the plan flown while commands are missing, the
+// on-board MPC's telemetry, and garbage, corrupted and forged frames on the UART.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,6 +8,7 @@
 #include <cstring>
 #include <vector>
 
+#include "frame_support.hpp"
 #include "heli/firmware/fault_record.hpp"
 #include "heli/firmware/firmware.hpp"
 
@@ -62,13 +63,25 @@ class ScriptedBoard : public Board {
     m.id = id;
     send(m);
   }
-  // A host command answers the board's latest measurement, as the gateway's do.
+  // A host command answers the board's latest measurement, as the gateway's do. Unless given
+  // one, its plan holds u(k) (a host MPC at rest plans no move).
   void command(float pitch, float yaw) { command_for(last_measured_k, pitch, yaw); }
   void command_for(std::uint32_t k, float pitch, float yaw) {
+    std::vector<float> hold;
+    for (int j = 0; j < proto::kMaxPlan; ++j) hold.insert(hold.end(), {pitch, yaw});
+    planned_command(k, pitch, yaw, hold);
+  }
+  // plan: pitch then yaw of u(k+1|k), u(k+2|k), ...
+  void planned_command(std::uint32_t k, float pitch, float yaw, const std::vector<float>& plan) {
+    send(planned(k, pitch, yaw, plan));
+  }
+  static proto::Message planned(std::uint32_t k, float pitch, float yaw, const std::vector<float>& plan) {
     proto::Message m;
     m.id = proto::MsgId::motor_command;
-    m.motor_command = {k, pitch, yaw};
-    send(m);
+    m.seq = 0;
+    m.motor_command = {k, pitch, yaw, std::uint8_t(plan.size() / 2), {}};
+    std::copy(plan.begin(), plan.end(), m.motor_command.plan);
+    return m;
   }
   // Every message the board sent since the last call.
   std::vector<proto::Message> sent() {
@@ -212,6 +225,180 @@ TEST_F(FirmwareCore, ANonFiniteCommandIsAFault) {
   EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
   EXPECT_EQ(firmware.fault(), proto::Fault::nonfinite_state);
   EXPECT_EQ(board.motors[0], 0.0f);
+}
+
+// Packetized predictive control: a tick whose command is missing flies the newest command's plan
+// input for that sample, and counts it; once the plan has no input left for a tick the board fails
+// safe, here 150 ms after the last command, before the 200 ms link timeout.
+TEST_F(FirmwareCore, AMissingCommandFliesThePlanInputOfItsSampleUntilThePlanIsUsedUp) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.planned_command(board.last_measured_k, 30, 4, {31, 5, 33, 6});
+  firmware.step(board);  // the command's own sample
+  EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);
+  EXPECT_NEAR(board.motors[1], 4.0f, 1e-4);
+  firmware.step(board);  // the next command is missing: u(k+1|k)
+  EXPECT_NEAR(board.motors[0], 31.0f, 1e-4);
+  EXPECT_NEAR(board.motors[1], 5.0f, 1e-4);
+  firmware.step(board);  // and the next: u(k+2|k)
+  EXPECT_NEAR(board.motors[0], 33.0f, 1e-4);
+  EXPECT_NEAR(board.motors[1], 6.0f, 1e-4);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  EXPECT_EQ(firmware.plan_samples(), 2u);
+  board.sent();
+  firmware.step(board);  // no input left for this sample
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  EXPECT_EQ(board.motors[1], 0.0f);
+  EXPECT_EQ(firmware.plan_samples(), 2u);
+  int diagnostics = 0;
+  for (const auto& m : board.sent()) {  // the failsafe's Status, then the counters
+    if (m.id != proto::MsgId::diagnostics) continue;
+    ++diagnostics;
+    EXPECT_EQ(m.diagnostics.plan_samples, 2u);
+  }
+  EXPECT_EQ(diagnostics, 1);
+}
+
+// A command without a plan (the host's QP was not optimal) covers its own sample only.
+TEST_F(FirmwareCore, ACommandWithoutAPlanFailsSafeAtTheFirstMissingCommand) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.planned_command(board.last_measured_k, 30, 4, {});
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  EXPECT_EQ(firmware.plan_samples(), 0u);
+}
+
+// The plan is not flown past the link timeout: after 3 planned samples (200 ms since the last
+// command arrived) the board fails safe although u(k+4|k) is left.
+TEST_F(FirmwareCore, APlanOlderThanTheLinkTimeoutIsNotFlown) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.planned_command(board.last_measured_k, 30, 4, {31, 4, 32, 4, 33, 4, 34, 4});
+  firmware.step(board);
+  for (int j = 1; j <= 3; ++j) {
+    firmware.step(board);
+    EXPECT_EQ(firmware.state(), proto::BoardState::running) << j;
+    EXPECT_NEAR(board.motors[0], 30.0f + j, 1e-4) << j;
+  }
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+  EXPECT_EQ(board.motors[0], 0.0f);
+  EXPECT_EQ(firmware.plan_samples(), 3u);
+}
+
+// The input for a sample is the one planned for it: a command that arrives a tick late is flown
+// from its plan (u(k+1|k) at sample k + 2), and the plan before it stood in for its own sample.
+TEST_F(FirmwareCore, ALateCommandIsFlownFromItsPlanAtTheSampleItArrivesFor) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.planned_command(board.last_measured_k, 30, 4, {31, 4, 32, 4});
+  firmware.step(board);
+  const std::uint32_t late = board.last_measured_k;  // its command comes a tick late
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 31.0f, 1e-4);  // u(k+1|k) of the first command
+  board.planned_command(late, 40, 4, {34, 4, 35, 4});
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 34.0f, 1e-4);  // not its u(k) = 40
+  board.command(35, 4);  // on time again
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 35.0f, 1e-4);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  EXPECT_EQ(firmware.plan_samples(), 2u);
+}
+
+// Planned inputs go through the bounds and the rate limit like any command (MODEL.md: 0..100 %,
+// |du| <= 5 %/sample), and count as clipped.
+TEST_F(FirmwareCore, PlannedInputsAreRateLimitedAndClamped) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.planned_command(board.last_measured_k, 30, 4, {90, -20, 150, -20, 150, -20});
+  firmware.step(board);
+  const std::uint32_t clipped = firmware.commands_clipped();
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 35.0f, 1e-4);
+  EXPECT_EQ(board.motors[1], 0.0f);
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 40.0f, 1e-4);
+  EXPECT_EQ(board.motors[1], 0.0f);
+  EXPECT_EQ(firmware.commands_clipped(), clipped + 2);
+}
+
+TEST_F(FirmwareCore, ANonFinitePlannedInputIsAFaultAtOnceAndOneBeyondThePlanIgnored) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  proto::Message m = ScriptedBoard::planned(board.last_measured_k, 30, 4, {31, 4});
+  m.motor_command.plan[2] = NAN;
+  board.send(m);
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);
+  board.planned_command(board.last_measured_k, 30, 4, {31, 4, 32, NAN});
+  firmware.step(board);
+  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+  EXPECT_EQ(firmware.fault(), proto::Fault::nonfinite_state);
+  EXPECT_EQ(board.motors[0], 0.0f);
+}
+
+// What a command frame with a fresh k would do if taken: 60 % where the plan holds 30 %.
+test::Bytes command_payload(std::uint32_t k, std::uint8_t plan_length) {
+  test::Bytes p;
+  const auto u32 = [&](std::uint32_t v) {
+    for (int i = 0; i < 4; ++i) p.push_back(std::uint8_t(v >> (8 * i)));
+  };
+  const auto f32 = [&](float f) {
+    std::uint32_t u;
+    std::memcpy(&u, &f, sizeof u);
+    u32(u);
+  };
+  u32(k);
+  f32(60);
+  f32(60);
+  p.push_back(plan_length);
+  for (int i = 0; i < 2 * proto::kMaxPlan; ++i) f32(60);
+  return p;
+}
+
+// Every way a command frame can be damaged or forged is refused by its own counter, and the
+// board flies on the plan in force instead.
+TEST_F(FirmwareCore, CorruptedAndForgedCommandFramesAreRefusedByTheirCounters) {
+  board.arm(proto::Mode::host_control);
+  firmware.step(board);
+  board.command(30, 4);
+  firmware.step(board);
+  const std::uint32_t k = board.last_measured_k, ok = firmware.link_counters().frames_ok;
+  const test::Bytes good = command_payload(k, 1);
+  test::Bytes flipped{proto::kVersion, 0x03, 99, 0};
+  flipped.insert(flipped.end(), good.begin(), good.end());
+  const std::uint16_t crc = proto::crc16(flipped.data(), flipped.size());
+  flipped.insert(flipped.end(), {std::uint8_t(crc), std::uint8_t(crc >> 8)});
+  flipped[4 + 6] ^= 0x10;  // one bit of vm_pitch (60 %: 00 00 70 42) flipped on the wire
+  const test::Bytes v1(good.begin(), good.begin() + 12);  // the version-1 layout: k, u(k)
+  for (const test::Bytes& f : {test::cobs(flipped), test::raw_frame(1, 0x03, 100, v1),
+                               test::raw_frame(proto::kVersion, 0x03, 101, v1),
+                               test::raw_frame(proto::kVersion, 0x03, 102, command_payload(k, proto::kMaxPlan + 1)),
+                               test::raw_frame(proto::kVersion, 0x03, 103, good, 0x0100)})
+    board.rx.insert(board.rx.end(), f.begin(), f.end());
+  firmware.step(board);
+  const proto::FrameDecoder::Counters& c = firmware.link_counters();
+  EXPECT_EQ(c.crc_errors, 2u);      // the flipped bit, the forged checksum
+  EXPECT_EQ(c.version_errors, 1u);  // an old host's frame
+  EXPECT_EQ(c.length_errors, 2u);   // the old layout under the new version, a plan too long
+  EXPECT_EQ(c.frames_ok, ok);
+  EXPECT_EQ(firmware.state(), proto::BoardState::running);
+  EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);  // the plan's hold, not 35 % on the way to 60 %
+  EXPECT_EQ(firmware.plan_samples(), 1u);
+  board.rx = test::raw_frame(proto::kVersion, 0x03, 104, command_payload(board.last_measured_k, 1));  // intact
+  firmware.step(board);
+  EXPECT_NEAR(board.motors[0], 35.0f, 1e-4);  // taken: on the way to 60 %
+  EXPECT_EQ(firmware.link_counters().frames_ok, ok + 1);
 }
 
 TEST_F(FirmwareCore, OnBoardMpcStreamsTelemetryAndKeepsTheLinkOnSetpoints) {

@@ -57,7 +57,7 @@ TEST(LinkRate, EachTickNeedsTheRateOfTheReadmeTable) {
     std::uint32_t host, onboard;
   };
   const Row table[] = {{0.050, 115200, 115200}, {0.020, 115200, 115200}, {0.010, 115200, 230400},
-                       {0.005, 115200, 500000}, {0.002, 500000, 1000000}};
+                       {0.005, 230400, 500000}, {0.002, 1000000, 1000000}};
   for (const Row& r : table) {
     EXPECT_EQ(proto::required_baud(r.Ts, proto::Mode::host_control), r.host) << r.Ts;
     EXPECT_EQ(proto::required_baud(r.Ts, proto::Mode::onboard_mpc), r.onboard) << r.Ts;
@@ -65,8 +65,10 @@ TEST(LinkRate, EachTickNeedsTheRateOfTheReadmeTable) {
                 100 * proto::link_load(r.host, r.Ts, proto::Mode::host_control), r.onboard,
                 100 * proto::link_load(r.onboard, r.Ts, proto::Mode::onboard_mpc));
   }
-  EXPECT_EQ(proto::bytes_per_tick(proto::Mode::host_control), 28u);  // Measurement
-  EXPECT_EQ(proto::bytes_per_tick(proto::Mode::onboard_mpc), 78u);   // + Telemetry (PROTOCOL.md: 50 bytes)
+  EXPECT_EQ(proto::bytes_from_board_per_tick(proto::Mode::host_control), 28u);  // Measurement
+  EXPECT_EQ(proto::bytes_from_board_per_tick(proto::Mode::onboard_mpc), 78u);   // + Telemetry (PROTOCOL.md: 50 bytes)
+  EXPECT_EQ(proto::bytes_to_board_per_tick(proto::Mode::host_control), 53u);    // MotorCommand with its plan
+  EXPECT_EQ(proto::bytes_to_board_per_tick(proto::Mode::onboard_mpc), 16u);     // SetPoint
   EXPECT_EQ(proto::required_baud(0.001, proto::Mode::onboard_mpc), 0u);  // 1 ms fits no accepted rate
 }
 
@@ -79,6 +81,9 @@ TEST(LinkRate, WireBytesAreThoseOfTheEncoder) {
   m.id = proto::MsgId::telemetry;
   m.telemetry = {1, 0.1f, 0.2f, 0.3f, 0.4f, 27.f, 3.f, 0.5f, -0.5f, 0, 7, 123456};
   EXPECT_EQ(proto::encode_frame(m, frame, sizeof frame), proto::wire_bytes(42));
+  m.id = proto::MsgId::motor_command;
+  m.motor_command = {1, 27.f, 3.f, 4, {28.f, 3.f, 29.f, 3.f, 30.f, 3.f, 31.f, 3.f}};
+  EXPECT_EQ(proto::encode_frame(m, frame, sizeof frame), proto::bytes_to_board_per_tick(proto::Mode::host_control));
 }
 
 }  // namespace

@@ -9,12 +9,15 @@
 #include <random>
 #include <vector>
 
+#include "frame_support.hpp"
 #include "heli/protocol/protocol.hpp"
 
 namespace heli::proto {
 namespace {
 
-using Bytes = std::vector<std::uint8_t>;
+using test::Bytes;
+using test::cobs;
+using test::raw_frame;
 
 float from_bits(std::uint32_t u) {
   float f;
@@ -51,11 +54,16 @@ Message blank(MsgId id, std::uint16_t seq) {
     case MsgId::disarm:
     case MsgId::heartbeat:
       break;
-    case MsgId::motor_command:
-      if (a.motor_command.k != b.motor_command.k) return fail("k");
-      if (!f(a.motor_command.vm_pitch, b.motor_command.vm_pitch)) return fail("vm_pitch");
-      if (!f(a.motor_command.vm_yaw, b.motor_command.vm_yaw)) return fail("vm_yaw");
+    case MsgId::motor_command: {
+      const MotorCommand &x = a.motor_command, &y = b.motor_command;
+      if (x.k != y.k) return fail("k");
+      if (!f(x.vm_pitch, y.vm_pitch)) return fail("vm_pitch");
+      if (!f(x.vm_yaw, y.vm_yaw)) return fail("vm_yaw");
+      if (x.plan_length != y.plan_length) return fail("plan_length");
+      for (int i = 0; i < 2 * kMaxPlan; ++i)
+        if (!f(x.plan[i], y.plan[i])) return fail("plan");
       break;
+    }
     case MsgId::setpoint:
       if (!f(a.setpoint.theta, b.setpoint.theta)) return fail("theta");
       if (!f(a.setpoint.psi, b.setpoint.psi)) return fail("psi");
@@ -98,7 +106,7 @@ Message blank(MsgId id, std::uint16_t seq) {
     case MsgId::diagnostics: {
       const Diagnostics &x = a.diagnostics, &y = b.diagnostics;
       if (x.encoder_errors != y.encoder_errors || x.tick_overruns != y.tick_overruns || x.rx_dropped != y.rx_dropped ||
-          x.tx_dropped != y.tx_dropped)
+          x.tx_dropped != y.tx_dropped || x.plan_samples != y.plan_samples)
         return fail("counters");
       break;
     }
@@ -129,34 +137,6 @@ std::vector<Message> decode_all(const Bytes& bytes) {
   return decode_all(d, bytes);
 }
 
-// A frame built by hand (any version, id, payload), so the decoder's checks can be exercised on
-// frames the encoder refuses to produce. COBS as in PROTOCOL.md (frames < 254 bytes).
-Bytes cobs(const Bytes& raw) {
-  Bytes out{0};
-  std::size_t code_at = 0;
-  for (std::uint8_t b : raw) {
-    if (b == 0) {
-      out[code_at] = static_cast<std::uint8_t>(out.size() - code_at);
-      code_at = out.size();
-      out.push_back(0);
-    } else {
-      out.push_back(b);
-    }
-  }
-  out[code_at] = static_cast<std::uint8_t>(out.size() - code_at);
-  out.push_back(0x00);
-  return out;
-}
-Bytes raw_frame(std::uint8_t version, std::uint8_t id, std::uint16_t seq, const Bytes& payload,
-                int crc_xor = 0) {
-  Bytes raw{version, id, static_cast<std::uint8_t>(seq), static_cast<std::uint8_t>(seq >> 8)};
-  raw.insert(raw.end(), payload.begin(), payload.end());
-  const std::uint16_t crc = static_cast<std::uint16_t>(crc16(raw.data(), raw.size()) ^ crc_xor);
-  raw.push_back(static_cast<std::uint8_t>(crc));
-  raw.push_back(static_cast<std::uint8_t>(crc >> 8));
-  return cobs(raw);
-}
-
 const float kNan = std::numeric_limits<float>::quiet_NaN();
 const float kInf = std::numeric_limits<float>::infinity();
 
@@ -175,10 +155,14 @@ std::vector<Message> every_message() {
   v.push_back(blank(MsgId::disarm, 0xFFFF));
   v.push_back(blank(MsgId::heartbeat, 0x8000));
   m = blank(MsgId::motor_command, 7);
-  m.motor_command = {0xFFFFFFFFu, std::numeric_limits<float>::max(), -std::numeric_limits<float>::max()};
+  m.motor_command = {0xFFFFFFFFu, std::numeric_limits<float>::max(), -std::numeric_limits<float>::max(), kMaxPlan,
+                     {100.f, 0.f, -0.0f, kInf, std::numeric_limits<float>::denorm_min(), 1.f, 2.f, 3.f}};
   v.push_back(m);
   m = blank(MsgId::motor_command, 0);
-  m.motor_command = {0, from_bits(0x7FC00001u), from_bits(0x7F800001u)};  // quiet / signalling NaN payloads
+  m.motor_command = {0, from_bits(0x7FC00001u), from_bits(0x7F800001u), 0, {}};  // quiet / signalling NaN payloads
+  v.push_back(m);
+  m = blank(MsgId::motor_command, 1);
+  m.motor_command = {5, 27.f, 3.f, 1, {from_bits(0xFFC12345u), 28.f, 29.f, 30.f, 0, 0, 0, 0}};  // slots beyond the plan kept
   v.push_back(m);
   m = blank(MsgId::setpoint, 0xFFFE);
   m.setpoint = {std::numeric_limits<float>::denorm_min(), -0.0f};
@@ -213,7 +197,7 @@ std::vector<Message> every_message() {
   m.fault_report = {0xFF, 0, 0, 0, 0, 0, 0, 0, 0xFFFFFFFFu};  // zeros: the longest COBS expansion
   v.push_back(m);
   m = blank(MsgId::diagnostics, 0x0500);
-  m.diagnostics = {0xFFFFFFFFu, 1, 0x01020304u, 0};
+  m.diagnostics = {0xFFFFFFFFu, 1, 0x01020304u, 0, 0xFFFFFFFEu};
   v.push_back(m);
   return v;
 }
@@ -245,10 +229,10 @@ TEST(Protocol, EveryMessageRoundTrips) {
 TEST(Protocol, FrameLengthsFollowThePayloadTable) {
   // COBS adds one byte per frame here (< 254 bytes), plus the delimiter: 4 + payload + 2 + 2.
   const struct { MsgId id; std::size_t payload; } table[] = {
-      {MsgId::arm, 1},          {MsgId::disarm, 0},       {MsgId::motor_command, 12},
+      {MsgId::arm, 1},          {MsgId::disarm, 0},       {MsgId::motor_command, 45},
       {MsgId::setpoint, 8},     {MsgId::heartbeat, 0},    {MsgId::measurement, 20},
       {MsgId::telemetry, 42},   {MsgId::status, 15},      {MsgId::fault_report, 33},
-      {MsgId::diagnostics, 16}};
+      {MsgId::diagnostics, 20}};
   for (const auto& row : table) {
     Message m = blank(row.id, 0x0101);
     if (row.id == MsgId::status) m.status.state = BoardState::running;
@@ -284,23 +268,72 @@ TEST(Protocol, FaultReportFollowsItsTableOfProtocolMd) {
   for (int i = 0; i < 33; ++i) EXPECT_EQ(frame[5 + i], 0x01 + i) << "payload byte " << i;  // exception at 0, faults at 29
 }
 
+TEST(Protocol, MotorCommandFollowsItsTableOfProtocolMd) {
+  Message m = blank(MsgId::motor_command, 0x0301);
+  m.motor_command = {0x04030201u, from_bits(0x08070605u), from_bits(0x0C0B0A09u), 0x04, {}};
+  for (int i = 0; i < 2 * kMaxPlan; ++i) {
+    const std::uint32_t b = 0x0E + 4u * std::uint32_t(i);  // payload byte 13 + 4 i holds 0x0E + 4 i
+    m.motor_command.plan[i] = from_bits(b | (b + 1) << 8 | (b + 2) << 16 | (b + 3) << 24);
+  }
+  const Bytes frame = encode(m);
+  ASSERT_EQ(frame.size(), 4u + 45 + 2 + 2);
+  EXPECT_EQ(frame[2], 0x03);
+  for (int i = 0; i < 45; ++i) {  // k at 0, u(k) at 4 and 8, plan_length at 12, u(k+j|k) at 13 + 8 (j - 1)
+    const int expected = i == 12 ? 0x04 : i < 12 ? 0x01 + i : 0x0E + (i - 13);
+    EXPECT_EQ(frame[5 + i], expected) << "payload byte " << i;
+  }
+}
+
 // The example frame of protocol/PROTOCOL.md ("Example frame"): keep both in sync.
 TEST(Protocol, ExampleFrameOfProtocolMd) {
-  const Bytes doc = {0x04, 0x01, 0x03, 0x07, 0x02, 0x2A, 0x01, 0x01, 0x01, 0x01,
-                     0x03, 0xDC, 0x41, 0x01, 0x05, 0x60, 0x40, 0x6F, 0x75, 0x00};
+  const Bytes doc = {0x04, 0x02, 0x03, 0x07, 0x02, 0x2A, 0x01, 0x01, 0x01, 0x01, 0x03, 0xDC, 0x41, 0x01,
+                     0x04, 0x60, 0x40, 0x02, 0x01, 0x03, 0xE0, 0x41, 0x01, 0x03, 0x60, 0x40, 0x01, 0x03,
+                     0xE4, 0x41, 0x01, 0x03, 0x60, 0x40, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01,
+                     0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x01, 0x03, 0x0A, 0x9D, 0x00};
   Message m = blank(MsgId::motor_command, 7);
-  m.motor_command = {42, 27.5f, 3.5f};
+  m.motor_command = {42, 27.5f, 3.5f, 2, {28.0f, 3.5f, 28.5f, 3.5f, 0, 0, 0, 0}};
   EXPECT_EQ(encode(m), doc);
-  const Bytes raw = {0x01, 0x03, 0x07, 0x00, 0x2A, 0x00, 0x00, 0x00,
-                     0x00, 0x00, 0xDC, 0x41, 0x00, 0x00, 0x60, 0x40};
-  EXPECT_EQ(crc16(raw.data(), raw.size()), 0x756F);
+  Bytes raw = {0x02, 0x03, 0x07, 0x00, 0x2A, 0x00, 0x00, 0x00, 0x00, 0x00, 0xDC, 0x41, 0x00, 0x00, 0x60, 0x40, 0x02,
+               0x00, 0x00, 0xE0, 0x41, 0x00, 0x00, 0x60, 0x40, 0x00, 0x00, 0xE4, 0x41, 0x00, 0x00, 0x60, 0x40};
+  raw.resize(raw.size() + 16, 0x00);  // the two unused plan slots
+  EXPECT_EQ(crc16(raw.data(), raw.size()), 0x9D0A);
   const std::vector<Message> got = decode_all(doc);
   ASSERT_EQ(got.size(), 1u);
-  EXPECT_EQ(got[0].id, MsgId::motor_command);
-  EXPECT_EQ(got[0].seq, 7);
-  EXPECT_EQ(got[0].motor_command.k, 42u);
-  EXPECT_EQ(got[0].motor_command.vm_pitch, 27.5f);
-  EXPECT_EQ(got[0].motor_command.vm_yaw, 3.5f);
+  EXPECT_TRUE(same(m, got[0]));
+  EXPECT_EQ(got[0].motor_command.plan_length, 2);
+  EXPECT_EQ(got[0].motor_command.plan[2], 28.5f);
+}
+
+// An old host's command (PROTOCOL.md's version-1 example frame, k = 42, 27.5 %, 3.5 %) is refused
+// whole and says which version it was: never read as a command of this layout.
+TEST(Protocol, AVersionOneCommandIsRefusedWhole) {
+  const Bytes v1 = {0x04, 0x01, 0x03, 0x07, 0x02, 0x2A, 0x01, 0x01, 0x01, 0x01,
+                    0x03, 0xDC, 0x41, 0x01, 0x05, 0x60, 0x40, 0x6F, 0x75, 0x00};
+  FrameDecoder d;
+  EXPECT_EQ(d.foreign_version(), 0);
+  EXPECT_TRUE(decode_all(d, v1).empty());
+  EXPECT_EQ(d.counters().version_errors, 1u);
+  EXPECT_EQ(d.counters().bad(), 1u);
+  EXPECT_EQ(d.foreign_version(), 1);
+  // The same 12-byte payload under this version's header does not fit the id.
+  EXPECT_TRUE(decode_all(d, raw_frame(kVersion, 0x03, 8, Bytes{0x2A, 0, 0, 0, 0, 0, 0xDC, 0x41, 0, 0, 0x60, 0x40})).empty());
+  EXPECT_EQ(d.counters().length_errors, 1u);
+}
+
+TEST(Protocol, APlanLongerThanAFrameCarriesIsRefused) {
+  Bytes payload(45, 0x00);
+  FrameDecoder d;
+  for (int n = 0; n <= 255; ++n) {
+    payload[12] = static_cast<std::uint8_t>(n);
+    EXPECT_EQ(decode_all(d, raw_frame(kVersion, 0x03, 0, payload)).size(), n <= kMaxPlan ? 1u : 0u) << n;
+  }
+  EXPECT_EQ(d.counters().frames_ok, std::uint32_t(kMaxPlan + 1));
+  EXPECT_EQ(d.counters().length_errors, std::uint32_t(255 - kMaxPlan));
+  EXPECT_EQ(d.counters().bad(), d.counters().length_errors);
+  Message m = blank(MsgId::motor_command, 0);
+  m.motor_command.plan_length = kMaxPlan + 1;
+  std::uint8_t buf[kMaxFrame];
+  EXPECT_EQ(encode_frame(m, buf, sizeof buf), 0u);  // nor does the encoder send one
 }
 
 TEST(Protocol, ConcatenatedStreamDecodesToTheSameMessages) {
@@ -362,7 +395,7 @@ TEST(Protocol, TruncatedFramesNeverYieldAMessageAndTheDecoderResyncs) {
   Message b = blank(MsgId::setpoint, 12);
   b.setpoint = {0.2f, -0.3f};
   Message c = blank(MsgId::motor_command, 13);
-  c.motor_command = {6, 30.f, 0.f};
+  c.motor_command = {6, 30.f, 0.f, 1, {31.f, 0.f}};
   const Bytes fa = encode(a), fb = encode(b), fc = encode(c);
   for (std::size_t len = 0; len < fa.size(); ++len) {
     const Bytes prefix(fa.begin(), fa.begin() + len);
@@ -491,9 +524,12 @@ TEST(Protocol, CorruptCrcIsACrcError) {
 
 TEST(Protocol, WrongVersionIsAVersionError) {
   FrameDecoder d;
-  for (std::uint8_t v : {0, 2, 0xFF}) EXPECT_TRUE(decode_all(d, raw_frame(v, 0x05, 1, {})).empty());
-  EXPECT_EQ(d.counters().version_errors, 3u);
-  EXPECT_EQ(d.counters().bad(), 3u);
+  for (std::uint8_t v : {0, 1, 3, 0xFF}) {
+    EXPECT_TRUE(decode_all(d, raw_frame(v, 0x05, 1, {})).empty());
+    EXPECT_EQ(d.foreign_version(), v);
+  }
+  EXPECT_EQ(d.counters().version_errors, 4u);
+  EXPECT_EQ(d.counters().bad(), 4u);
 }
 
 TEST(Protocol, UnknownIdsAreCounted) {
@@ -514,7 +550,7 @@ TEST(Protocol, UnknownIdsAreCounted) {
 
 TEST(Protocol, WrongPayloadLengthIsALengthError) {
   const struct { std::uint8_t id; std::size_t length; } table[] = {
-      {0x01, 1}, {0x02, 0}, {0x03, 12}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}, {0x84, 33}, {0x85, 16}};
+      {0x01, 1}, {0x02, 0}, {0x03, 45}, {0x04, 8}, {0x05, 0}, {0x81, 20}, {0x82, 42}, {0x83, 15}, {0x84, 33}, {0x85, 20}};
   for (const auto& row : table) {
     FrameDecoder d;
     int wrong = 0;

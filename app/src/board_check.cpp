@@ -88,12 +88,17 @@ class Link {
   // A command answers the board's latest measurement: the board refuses any other k.
   // One command per board sample, answering its newest Measurement (the board takes a command only
   // if it answers a recent measurement and is newer than the one in force: a repeat would be refused).
+  // Its plan holds the duty, so a late frame on a slow USB bridge is flown through, not a failsafe.
   void command(float pitch, float yaw) {
     if (measurements == commanded_) return;
     commanded_ = measurements;
     proto::Message m;
     m.id = proto::MsgId::motor_command;
-    m.motor_command = {measurement.k, pitch, yaw};
+    m.motor_command = {measurement.k, pitch, yaw, proto::kMaxPlan, {}};
+    for (int j = 0; j < proto::kMaxPlan; ++j) {
+      m.motor_command.plan[2 * j] = pitch;
+      m.motor_command.plan[2 * j + 1] = yaw;
+    }
     send(m);
   }
 

@@ -262,7 +262,7 @@ int fault_test(SimBoard& board, DeliberateFault kind, bool faulted, const std::u
     send(board, m, seq);
     for (int k = 0; k < 10; ++k) {
       m.id = heli::proto::MsgId::motor_command;
-      m.motor_command = {std::uint32_t(k), 40.0f, 40.0f};
+      m.motor_command = {std::uint32_t(k), 40.0f, 40.0f, 0, {}};  // taken in the tick it is sent: no plan needed
       send(board, m, seq);
       g_firmware.step(board);
     }

@@ -56,7 +56,8 @@ std::string diagnostics_growth(const proto::Diagnostics& before, const proto::Di
   } counters[] = {{before.encoder_errors, now.encoder_errors, "encoder errors (illegal quadrature transitions)"},
                   {before.tick_overruns, now.tick_overruns, "tick overruns"},
                   {before.rx_dropped, now.rx_dropped, "bytes in dropped"},
-                  {before.tx_dropped, now.tx_dropped, "frames out dropped"}};
+                  {before.tx_dropped, now.tx_dropped, "frames out dropped"},
+                  {before.plan_samples, now.plan_samples, "samples flown on the plan (their command was missing)"}};
   std::string out;
   for (const auto& c : counters) {
     if (c.now <= c.before) continue;  // equal, or the board restarted and counts from 0 again

@@ -92,7 +92,8 @@ class Gateway {
     measurement_writer_.wait_acknowledged(2.0);
     node_.lifecycle.set(NodeStateValue::finished, "board disarmed; frames ok " + std::to_string(decoder_.counters().frames_ok) +
                                                  ", bad " + std::to_string(decoder_.counters().bad()) + "; " +
-                                                 latency_summary());
+                                                 std::to_string(diagnostics_.plan_samples) +
+                                                 " samples flown on a command's plan; " + latency_summary());
     return 0;
   }
 
@@ -165,6 +166,18 @@ class Gateway {
     proto::Message m;
     for (ssize_t i = 0; i < n; ++i)
       if (decoder_.push(bytes[i], m)) handle(m);
+    warn_of_foreign_version();
+  }
+
+  // Frames of another protocol version are refused whole (a version-1 board would take none of
+  // this gateway's commands): say so once, by version, instead of a silent link.
+  void warn_of_foreign_version() {
+    const std::uint8_t seen = decoder_.foreign_version();
+    if (seen == 0 || seen == warned_version_) return;
+    warned_version_ = seen;
+    node_.log->error("the board sends frames of protocol version {}, this gateway speaks version {}: they are refused "
+                     "(flash the board with the firmware of this heli)",
+                     unsigned(seen), unsigned(proto::kVersion));
   }
 
   bool reconnect() {
@@ -253,6 +266,7 @@ class Gateway {
         if (const std::string grew = diagnostics_growth(diagnostics_, m.diagnostics); !grew.empty())
           node_.log->warn("board counters grew: {}", grew);
         diagnostics_ = m.diagnostics;
+        publish_link_status();  // with the board's count of samples flown on the plan
         return;
       default:
         return;
@@ -272,9 +286,22 @@ class Gateway {
       if (!armed_) continue;
       proto::Message m;
       m.id = proto::MsgId::motor_command;
-      m.motor_command = {std::uint32_t(c.k() + std::max(0L, armed_at_k_)), float(c.vm_pitch()), float(c.vm_yaw())};
+      m.motor_command = board_command(c);
       send(m);
     }
+  }
+
+  // The command in the board's sample numbering, with as much of its plan as a frame carries
+  // (u(k+1|k) .. u(k+4|k): the whole plan of the paper's m = 5).
+  proto::MotorCommand board_command(const msg::ActuatorCommand& c) const {
+    proto::MotorCommand m{};
+    m.k = std::uint32_t(c.k() + std::max(0L, armed_at_k_));
+    m.vm_pitch = float(c.vm_pitch());
+    m.vm_yaw = float(c.vm_yaw());
+    const int planned = std::min<int>(c.plan_length(), int(c.plan().size()) / 2);
+    m.plan_length = std::uint8_t(std::min(planned, proto::kMaxPlan));
+    for (int i = 0; i < 2 * m.plan_length; ++i) m.plan[i] = float(c.plan()[i]);
+    return m;
   }
 
   // The set-point in force at the board's time, sent once per board sample: it is also what
@@ -323,6 +350,7 @@ class Gateway {
     s.sequence_gaps(sequence_.gaps());
     s.board_frames_bad(board_frames_bad_);
     s.reconnects(reconnects_);
+    s.board_plan_samples(diagnostics_.plan_samples);
     link_writer_.write(s);
   }
 
@@ -341,6 +369,7 @@ class Gateway {
   std::uint32_t board_frames_bad_ = 0;
   std::uint32_t reported_faults_ = 0;
   proto::Diagnostics diagnostics_{};
+  std::uint8_t warned_version_ = 0;
   bool armed_ = false;
   std::uint32_t epoch_ = 0;
   std::uint32_t foreign_commands_ = 0;

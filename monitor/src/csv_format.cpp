@@ -81,11 +81,11 @@ void write_csv_row(std::ostream& o, const msg::BoardTelemetry& m) {
 }
 
 void write_csv_header(std::ostream& o, const msg::LinkStatus&) {
-  o << "connected,board_state,board_mode,board_fault,frames_ok,frames_bad,sequence_gaps,board_frames_bad,reconnects\n";
+  o << "connected,board_state,board_mode,board_fault,frames_ok,frames_bad,sequence_gaps,board_frames_bad,reconnects,board_plan_samples\n";
 }
 void write_csv_row(std::ostream& o, const msg::LinkStatus& m) {
   Row(o) << m.connected() << m.board_state() << m.board_mode() << m.board_fault() << m.frames_ok() << m.frames_bad()
-         << m.sequence_gaps() << m.board_frames_bad() << m.reconnects();
+         << m.sequence_gaps() << m.board_frames_bad() << m.reconnects() << m.board_plan_samples();
 }
 
 void write_csv_header(std::ostream& o, const msg::SetPoint&) { o << "stamp,theta,psi,index,count\n"; }

@@ -249,11 +249,11 @@ class MonitorNode {
       ++qp_status_counts_[std::min<int>(s.qp_status(), 3)];
     };
     channel<msg::LinkStatus>().observe = [this](const msg::LinkStatus& l) {
-      char text[192];
-      std::snprintf(text, sizeof text, "%s, board %s (fault %s), frames ok %u bad %u, gaps %u, reconnects %u",
+      char text[224];
+      std::snprintf(text, sizeof text, "%s, board %s (fault %s), frames ok %u bad %u, gaps %u, reconnects %u, flown on plan %u",
                     l.connected() ? "connected" : "DISCONNECTED", proto::to_string(proto::BoardState(l.board_state())),
                     proto::to_string(proto::Fault(l.board_fault())), l.frames_ok(), l.frames_bad(), l.sequence_gaps(),
-                    l.reconnects());
+                    l.reconnects(), l.board_plan_samples());
       link_line_ = text;
     };
     if (options.live) live_ = std::make_unique<LiveView>();

@@ -23,10 +23,15 @@ bool same(const Message& a, const Message& b) {
     case MsgId::arm: return a.arm.mode == b.arm.mode;
     case MsgId::disarm:
     case MsgId::heartbeat: return true;
-    case MsgId::motor_command:
-      return a.motor_command.k == b.motor_command.k &&
-             same_bits(a.motor_command.vm_pitch, b.motor_command.vm_pitch) &&
-             same_bits(a.motor_command.vm_yaw, b.motor_command.vm_yaw);
+    case MsgId::motor_command: {
+      const MotorCommand &x = a.motor_command, &y = b.motor_command;
+      if (x.k != y.k || !same_bits(x.vm_pitch, y.vm_pitch) || !same_bits(x.vm_yaw, y.vm_yaw) ||
+          x.plan_length != y.plan_length)
+        return false;
+      for (int i = 0; i < 2 * kMaxPlan; ++i)
+        if (!same_bits(x.plan[i], y.plan[i])) return false;
+      return true;
+    }
     case MsgId::setpoint:
       return same_bits(a.setpoint.theta, b.setpoint.theta) && same_bits(a.setpoint.psi, b.setpoint.psi);
     case MsgId::measurement: {
@@ -57,7 +62,7 @@ bool same(const Message& a, const Message& b) {
     case MsgId::diagnostics: {
       const Diagnostics &x = a.diagnostics, &y = b.diagnostics;
       return x.encoder_errors == y.encoder_errors && x.tick_overruns == y.tick_overruns && x.rx_dropped == y.rx_dropped &&
-             x.tx_dropped == y.tx_dropped;
+             x.tx_dropped == y.tx_dropped && x.plan_samples == y.plan_samples;
     }
   }
   return false;

@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
   all.push_back(m);
   m.id = MsgId::disarm, m.seq = 2;
   all.push_back(m);
-  m.id = MsgId::motor_command, m.seq = 7, m.motor_command = {42, 27.5f, 3.5f};
+  m.id = MsgId::motor_command, m.seq = 7, m.motor_command = {42, 27.5f, 3.5f, 2, {28.0f, 3.5f, 28.5f, 3.5f}};
   all.push_back(m);
   m.id = MsgId::setpoint, m.seq = 0xFFFF, m.setpoint = {0.2f, -0.3f};
   all.push_back(m);
@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
   m.fault_report = {3, 0x00020000u, 0x40000000u, 0, 0, 0x00000512u, 0xFFFFFFF9u, 0x21000000u, 1};
   all.push_back(m);
   m.id = MsgId::diagnostics, m.seq = 304;
-  m.diagnostics = {2, 0, 17, 1};
+  m.diagnostics = {2, 0, 17, 1, 3};
   all.push_back(m);
 
   std::vector<std::uint8_t> stream;

@@ -18,14 +18,14 @@ int payload_length(std::uint8_t id) {
   switch (static_cast<MsgId>(id)) {
     case MsgId::arm: return 1;
     case MsgId::disarm: return 0;
-    case MsgId::motor_command: return 4 + 2 * 4;
+    case MsgId::motor_command: return 4 + 2 * 4 + 1 + 2 * kMaxPlan * 4;
     case MsgId::setpoint: return 2 * 4;
     case MsgId::heartbeat: return 0;
     case MsgId::measurement: return 4 + 4 * 4;
     case MsgId::telemetry: return 4 + 8 * 4 + 1 + 1 + 4;
     case MsgId::status: return 3 + 3 * 4;
     case MsgId::fault_report: return 1 + 8 * 4;
-    case MsgId::diagnostics: return 4 * 4;
+    case MsgId::diagnostics: return 5 * 4;
   }
   return -1;
 }
@@ -35,6 +35,7 @@ bool valid(BoardState s) {
   return static_cast<std::uint8_t>(s) <= static_cast<std::uint8_t>(BoardState::failsafe);
 }
 bool valid(Fault f) { return static_cast<std::uint8_t>(f) <= static_cast<std::uint8_t>(Fault::watchdog); }
+bool valid_plan_length(std::uint8_t n) { return n <= kMaxPlan; }
 
 std::uint32_t float_bits(float f) {
   static_assert(sizeof(float) == 4, "IEEE-754 binary32 expected");
@@ -97,11 +98,16 @@ bool write_payload(const Message& m, Writer& w) {
     case MsgId::disarm:
     case MsgId::heartbeat:
       return true;
-    case MsgId::motor_command:
-      w.u32(m.motor_command.k);
-      w.f32(m.motor_command.vm_pitch);
-      w.f32(m.motor_command.vm_yaw);
+    case MsgId::motor_command: {
+      const MotorCommand& c = m.motor_command;
+      if (!valid_plan_length(c.plan_length)) return false;
+      w.u32(c.k);
+      w.f32(c.vm_pitch);
+      w.f32(c.vm_yaw);
+      w.u8(c.plan_length);
+      for (const float u : c.plan) w.f32(u);
       return true;
+    }
     case MsgId::setpoint:
       w.f32(m.setpoint.theta);
       w.f32(m.setpoint.psi);
@@ -148,7 +154,7 @@ bool write_payload(const Message& m, Writer& w) {
     }
     case MsgId::diagnostics: {
       const Diagnostics& d = m.diagnostics;
-      for (const std::uint32_t v : {d.encoder_errors, d.tick_overruns, d.rx_dropped, d.tx_dropped}) w.u32(v);
+      for (const std::uint32_t v : {d.encoder_errors, d.tick_overruns, d.rx_dropped, d.tx_dropped, d.plan_samples}) w.u32(v);
       return true;
     }
   }
@@ -156,7 +162,7 @@ bool write_payload(const Message& m, Writer& w) {
 }
 
 // Parses a payload whose length has already been checked against the id; false if an enum field
-// is out of range (out is then left untouched).
+// or the plan length is out of range (out is then left untouched).
 bool read_payload(MsgId id, const std::uint8_t* p, Message& out) {
   Reader r(p);
   switch (id) {
@@ -169,11 +175,17 @@ bool read_payload(MsgId id, const std::uint8_t* p, Message& out) {
     case MsgId::disarm:
     case MsgId::heartbeat:
       return true;
-    case MsgId::motor_command:
-      out.motor_command.k = r.u32();
-      out.motor_command.vm_pitch = r.f32();
-      out.motor_command.vm_yaw = r.f32();
+    case MsgId::motor_command: {
+      MotorCommand c;
+      c.k = r.u32();
+      c.vm_pitch = r.f32();
+      c.vm_yaw = r.f32();
+      c.plan_length = r.u8();
+      if (!valid_plan_length(c.plan_length)) return false;
+      for (float& u : c.plan) u = r.f32();
+      out.motor_command = c;
       return true;
+    }
     case MsgId::setpoint:
       out.setpoint.theta = r.f32();
       out.setpoint.psi = r.f32();
@@ -223,7 +235,8 @@ bool read_payload(MsgId id, const std::uint8_t* p, Message& out) {
     }
     case MsgId::diagnostics: {
       Diagnostics& d = out.diagnostics;
-      for (std::uint32_t* v : {&d.encoder_errors, &d.tick_overruns, &d.rx_dropped, &d.tx_dropped}) *v = r.u32();
+      for (std::uint32_t* v : {&d.encoder_errors, &d.tick_overruns, &d.rx_dropped, &d.tx_dropped, &d.plan_samples})
+        *v = r.u32();
       return true;
     }
   }
@@ -333,6 +346,7 @@ bool FrameDecoder::push(std::uint8_t byte, Message& out) {
     return false;
   }
   if (buffer_[0] != kVersion) {
+    foreign_version_ = buffer_[0];
     ++counters_.version_errors;
     return false;
   }
@@ -349,7 +363,7 @@ bool FrameDecoder::push(std::uint8_t byte, Message& out) {
   m.id = static_cast<MsgId>(buffer_[1]);
   m.seq = static_cast<std::uint16_t>(buffer_[2] | (buffer_[3] << 8));
   if (!read_payload(m.id, buffer_ + kHeader, m)) {
-    ++counters_.length_errors;  // an enum field out of range: the payload does not fit the id
+    ++counters_.length_errors;  // an enum field or the plan length out of range: the payload does not fit the id
     return false;
   }
   out = m;

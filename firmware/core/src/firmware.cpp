@@ -13,6 +13,13 @@ constexpr float kClipTolerance = 1e-4f;
 
 bool finite(float v) { return std::isfinite(v); }
 
+bool finite(const proto::MotorCommand& c) {
+  if (!finite(c.vm_pitch) || !finite(c.vm_yaw)) return false;
+  for (int i = 0; i < 2 * c.plan_length; ++i)
+    if (!finite(c.plan[i])) return false;
+  return true;
+}
+
 std::uint32_t ticks_of(double seconds, double Ts) { return std::uint32_t(std::ceil(seconds / Ts - 1e-9)); }
 
 }  // namespace
@@ -82,6 +89,7 @@ void Firmware::handle(const proto::Message& m) {
       if (mode_ == proto::Mode::motor_test) u_.setZero();
       else u_ = trim_;
       host_command_ = u_;
+      plan_length_ = 0;
       has_command_k_ = false;
       estimator_started_ = false;
       held_in_a_row_ = 0;
@@ -92,18 +100,7 @@ void Firmware::handle(const proto::Message& m) {
       enter(proto::BoardState::disarmed, proto::Fault::none);
       return;
     case proto::MsgId::motor_command:
-      if (!finite(m.motor_command.vm_pitch) || !finite(m.motor_command.vm_yaw)) {
-        if (state_ != proto::BoardState::disarmed) enter(proto::BoardState::failsafe, proto::Fault::nonfinite_state);
-        return;
-      }
-      if (!fresh(m.motor_command.k)) {
-        ++commands_refused_;
-        return;
-      }
-      host_command_ << m.motor_command.vm_pitch, m.motor_command.vm_yaw;
-      last_command_k_ = m.motor_command.k;
-      has_command_k_ = true;
-      if (mode_ != proto::Mode::onboard_mpc) ticks_since_link_ = 0;
+      take_command(m.motor_command);
       return;
     case proto::MsgId::setpoint:
       if (finite(m.setpoint.theta) && finite(m.setpoint.psi) && std::fabs(m.setpoint.theta) <= config_.theta_limit &&
@@ -117,6 +114,23 @@ void Firmware::handle(const proto::Message& m) {
     default:
       return;  // board-to-host ids are not for us
   }
+}
+
+void Firmware::take_command(const proto::MotorCommand& c) {
+  if (!finite(c)) {
+    if (state_ != proto::BoardState::disarmed) enter(proto::BoardState::failsafe, proto::Fault::nonfinite_state);
+    return;
+  }
+  if (!fresh(c.k)) {
+    ++commands_refused_;
+    return;
+  }
+  host_command_ << c.vm_pitch, c.vm_yaw;
+  plan_length_ = c.plan_length;
+  for (int j = 0; j < plan_length_; ++j) plan_[j] << c.plan[2 * j], c.plan[2 * j + 1];
+  last_command_k_ = c.k;
+  has_command_k_ = true;
+  if (mode_ != proto::Mode::onboard_mpc) ticks_since_link_ = 0;
 }
 
 void Firmware::enter(proto::BoardState state, proto::Fault fault) {
@@ -143,7 +157,12 @@ void Firmware::control(Board& board, float theta, float psi) {
     x_prev_ = x;  // at rest before the first sample: dx = 0
     enter(proto::BoardState::running, proto::Fault::none);
   }
-  Mpc::Input wanted = host_command_;
+  Mpc::Input wanted;
+  if (mode_ != proto::Mode::onboard_mpc && !host_input(wanted)) {  // the plan is used up
+    enter(proto::BoardState::failsafe, proto::Fault::link_lost);
+    board.set_motors(0, 0);
+    return;
+  }
   if (mode_ == proto::Mode::onboard_mpc) {
     Mpc::IncrementalState xi;
     xi << x - x_prev_, x.head<kOutputs>();  // x_i(k) = [x(k) - x(k-1); y(k)]
@@ -167,6 +186,23 @@ void Firmware::control(Board& board, float theta, float psi) {
   x_prev_ = x;
   u_ = safe(wanted);
   board.set_motors(u_(0), u_(1));
+}
+
+// Packetized predictive control (Quevedo & Nesic): the host's input for this sample. The command
+// answering measurement k drives the sample after it (tick k + 1); at tick k + 1 + j its own
+// command is missing and the plan's u(k+j|k) stands in, until the plan has no input left for the
+// sample (false: fail safe). Before the first command the operating point of the arming holds,
+// until the link timeout.
+bool Firmware::host_input(Mpc::Input& wanted) {
+  wanted = host_command_;
+  if (!has_command_k_) return true;
+  const std::uint32_t age = k_ - last_command_k_;  // >= 0: fresh() took no k from the future
+  if (age <= 1) return true;
+  const std::uint32_t j = age - 1;
+  if (j > std::uint32_t(plan_length_)) return false;
+  wanted = plan_[j - 1];
+  ++plan_samples_;
+  return true;
 }
 
 // A motor command counts (and keeps the link alive) only if it answers a measurement of the
@@ -210,7 +246,7 @@ void Firmware::send_status(Board& board) {
   const Board::Counters c = board.counters();
   proto::Message d;
   d.id = proto::MsgId::diagnostics;
-  d.diagnostics = {c.encoder_errors, c.tick_overruns, c.rx_dropped, tx_dropped_};
+  d.diagnostics = {c.encoder_errors, c.tick_overruns, c.rx_dropped, tx_dropped_, plan_samples_};
   send(board, d);
   state_changed_ = false;
   ticks_since_status_ = 0;

@@ -249,6 +249,7 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
   }
   pty.close_it();
   if (!options.link.empty()) std::filesystem::remove(options.link);
+  log->info("{} samples flown on a command's plan (their command was missing)", firmware.plan_samples());
   return 0;
 }
 

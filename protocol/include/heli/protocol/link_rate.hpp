@@ -29,13 +29,20 @@ constexpr bool supported_baud(long baud) {
 constexpr std::size_t wire_bytes(std::size_t payload) { return payload + 8; }
 
 // What the board sends every tick: a Measurement, plus a Telemetry in on-board MPC mode.
-constexpr std::size_t bytes_per_tick(Mode mode) {
+constexpr std::size_t bytes_from_board_per_tick(Mode mode) {
   return wire_bytes(20) + (mode == Mode::onboard_mpc ? wire_bytes(42) : 0);
 }
 
-// Fraction of the board-to-host direction (8N1: 10 bits a byte) used at tick Ts.
+// What the host sends every tick: a MotorCommand with its plan (45 bytes), or in on-board MPC mode
+// a SetPoint.
+constexpr std::size_t bytes_to_board_per_tick(Mode mode) {
+  return mode == Mode::onboard_mpc ? wire_bytes(8) : wire_bytes(45);
+}
+
+// Fraction of the busier direction (8N1: 10 bits a byte) used at tick Ts: the line is full duplex.
 constexpr double link_load(std::uint32_t baud, double Ts, Mode mode) {
-  return double(bytes_per_tick(mode)) * 10.0 / (Ts * double(baud));
+  const std::size_t from = bytes_from_board_per_tick(mode), to = bytes_to_board_per_tick(mode);
+  return double(from > to ? from : to) * 10.0 / (Ts * double(baud));
 }
 
 // At most half the line is planned for the per-tick frames: the rest absorbs the Status frame

@@ -13,8 +13,14 @@
 
 namespace heli::proto {
 
-constexpr std::uint8_t kVersion = 1;
+// Version 2: MotorCommand carries the MPC's plan (version 1 had the current input only). A frame
+// of another version is refused whole (FrameDecoder::Counters::version_errors), never read as a
+// command of this one.
+constexpr std::uint8_t kVersion = 2;
 constexpr std::size_t kMaxPayload = 48;
+// Planned inputs u(k+1|k) .. u(k+kMaxPlan|k) a MotorCommand carries: m - 1 for the paper's control
+// horizon m = 5, and as many as fit kMaxPayload.
+constexpr int kMaxPlan = 4;
 constexpr std::size_t kMaxFrame = 64;  // encoded, delimiter included
 
 enum class MsgId : std::uint8_t {
@@ -58,9 +64,13 @@ constexpr const char* to_string(Fault f) {
 struct Arm {
   Mode mode;
 };
+// u(k) and, for packetized predictive control, the rest of the MPC's plan: the board flies
+// plan[j - 1] = u(k+j|k) at a sample whose command is missing (firmware.hpp).
 struct MotorCommand {
   std::uint32_t k;
-  float vm_pitch, vm_yaw;  // %
+  float vm_pitch, vm_yaw;      // %, u(k)
+  std::uint8_t plan_length;    // 0..kMaxPlan planned inputs that follow u(k)
+  float plan[2 * kMaxPlan];    // %, pitch then yaw of u(k+1|k), u(k+2|k), ...; unused ones 0
 };
 struct SetPoint {
   float theta, psi;  // rad
@@ -103,6 +113,7 @@ struct Diagnostics {
   std::uint32_t tick_overruns;   // control ticks that started late because a step took longer than Ts
   std::uint32_t rx_dropped;      // received bytes lost to a full receive buffer
   std::uint32_t tx_dropped;      // frames not sent because the transmit buffer was full
+  std::uint32_t plan_samples;    // samples flown on a command's plan because their own command was missing
 };
 
 struct Message {
@@ -121,8 +132,8 @@ struct Message {
 };
 
 // Encodes a complete frame (delimiter included) into out; returns its length, or 0 if `capacity`
-// is too small, the message id is unknown or an enum field (mode, state, fault) is out of range
-// (such a frame would be dropped by the receiver anyway).
+// is too small, the message id is unknown or an enum field (mode, state, fault) or the plan
+// length is out of range (such a frame would be dropped by the receiver anyway).
 std::size_t encode_frame(const Message& message, std::uint8_t* out, std::size_t capacity);
 
 std::uint16_t crc16(const std::uint8_t* data, std::size_t length);
@@ -142,16 +153,21 @@ class FrameDecoder {
     std::uint32_t version_errors = 0;  // another protocol version
     std::uint32_t unknown_ids = 0;
     std::uint32_t length_errors = 0;   // payload does not fit the message id: wrong length, or
-                                       // an enum field (mode, state, fault) out of range
+                                       // an enum field (mode, state, fault) or the plan length
+                                       // out of range
     std::uint32_t bad() const { return crc_errors + framing_errors + version_errors + unknown_ids + length_errors; }
   };
   const Counters& counters() const { return counters_; }
+  // The version byte of the last frame refused as another version (0: none yet), for saying
+  // which side needs the update.
+  std::uint8_t foreign_version() const { return foreign_version_; }
 
  private:
   std::uint8_t buffer_[kMaxFrame] = {};
   std::size_t size_ = 0;
   bool overflow_ = false;
   Counters counters_;
+  std::uint8_t foreign_version_ = 0;
 };
 
 // Counts missing sequence numbers (wrap-around at 2^16 included). A step forward by d counts d - 1

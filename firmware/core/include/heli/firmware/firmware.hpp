@@ -3,15 +3,18 @@
 // state, computes the motor signals (the host's commands, or the on-board MPC: the paper's mode),
 // clamps and rate-limits them, drives the motors and streams measurements/telemetry. A motor
 // command counts only if it answers one of the board's measurements of the last link timeout
-// (its k, as the gateway maps it): stale or forged ones are refused and counted.
+// (its k, as the gateway maps it): stale or forged ones are refused and counted. Each command
+// carries the host MPC's plan (packetized predictive control): a sample whose command is missing
+// flies the plan's input for it, through the same bounds and rate limit, and counts it.
 //
 //   disarmed --Arm(mode)--> armed --first sample--> running
 //      ^                                              |
 //      +------ Disarm -------- failsafe <-------------+  link lost, non-finite state, solver fault
 //
 // Motors are at 0 in disarmed and failsafe. In host-control (and motor-test) mode the link times
-// out when no motor command arrives for `link_timeout` seconds; in on-board MPC mode when no frame at all
-// (set-point or heartbeat) arrives for that long. Failsafe is left only by Disarm then Arm.
+// out when no motor command arrives for `link_timeout` seconds, or earlier when a sample's command
+// is missing and the plan in force has no input left for it; in on-board MPC mode when no frame at
+// all (set-point or heartbeat) arrives for that long. Failsafe is left only by Disarm then Arm.
 // Single precision, fixed sizes, no heap, no exceptions.
 #pragma once
 
@@ -57,6 +60,8 @@ class Firmware {
   // Motor commands refused as stale or from the future, and motor signals the limits clipped.
   std::uint32_t commands_refused() const { return commands_refused_; }
   std::uint32_t commands_clipped() const { return commands_clipped_; }
+  // Samples flown on a command's plan because their own command was missing (Diagnostics).
+  std::uint32_t plan_samples() const { return plan_samples_; }
 
  private:
   using Mpc = IncrementalMpc<float>;
@@ -66,6 +71,8 @@ class Firmware {
   // The motor signals of this sample: the host's command or the on-board MPC's, then clamped
   // to the bounds and rate-limited against the previous sample.
   void control(Board& board, float theta, float psi);
+  bool host_input(Mpc::Input& wanted);
+  void take_command(const proto::MotorCommand& c);
   Mpc::Input safe(const Mpc::Input& wanted);
   bool fresh(std::uint32_t k) const;
   void send(Board& board, proto::Message& m);
@@ -90,11 +97,13 @@ class Firmware {
   Mpc::Output ysp_ = Mpc::Output::Zero();
   Mpc::Input u_ = Mpc::Input::Zero();  // applied over the current sample
   Mpc::Input trim_ = Mpc::Input::Zero();
-  Mpc::Input host_command_ = Mpc::Input::Zero();
+  Mpc::Input host_command_ = Mpc::Input::Zero();  // u(k) of the command in force
+  Mpc::Input plan_[proto::kMaxPlan];              // its plan u(k+1|k) .. u(k+plan_length_|k)
+  int plan_length_ = 0;
   ActuatorLimits<float> limits_;
   std::uint32_t last_command_k_ = 0;
   bool has_command_k_ = false;
-  std::uint32_t commands_refused_ = 0, commands_clipped_ = 0;
+  std::uint32_t commands_refused_ = 0, commands_clipped_ = 0, plan_samples_ = 0;
   Eigen::Matrix<float, kStates, 1> x_prev_ = Eigen::Matrix<float, kStates, 1>::Zero();
   bool estimator_started_ = false;
   proto::FaultReport fault_report_{};
