@@ -153,6 +153,7 @@ std::vector<Case> cases() {
       {"cli", {"sim", "--rig", "virtual", "--speed", "50", "--domain", d}, 2, "--speed"},
       {"cli", {"setpoint", "--theta", "up", "--psi", "0", "--domain", d}, 2, "--theta"},
       {"cli", {"setpoint", "--psi", "0", "--domain", d}, 2, "--theta is required"},
+      {"cli", {"setpoint", "--theta", "0", "--psi", "0", "--timeout", "0", "--domain", d}, 2, "--timeout"},
       {"cli", {"plant", "--duration", "-1", "--domain", d}, 2, "--duration"},
       {"cli", {"sim", "--domain", "300"}, 2, "--domain"},
       {"cli", {"bridge", "--port", "70000", "--domain", d}, 2, "--port"},
@@ -329,7 +330,7 @@ TEST(BadInput, TheWatcherSeesANodeThatStartsAndValidInputPasses) {
     EXPECT_NE(p.out().find("Usage:"), std::string::npos) << p.out();
   }
   Process lonely({"setpoint", "--theta", "0", "--psi", "0", "--domain", std::to_string(kControlDomain)}, dir, "lonely");
-  ASSERT_TRUE(lonely.wait(15));
+  ASSERT_TRUE(lonely.wait(30));  // --timeout 10 s
   EXPECT_EQ(lonely.exit_code(), 1);
   EXPECT_NE(lonely.err().find("no controller is listening on domain " + std::to_string(kControlDomain)), std::string::npos)
       << lonely.err();

@@ -90,11 +90,13 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
     EXPECT_GT(truth_samples_within(inside, 30.0, true), 0) << "an authenticated reader got no plant_truth: the run is not flying";
   }
   // The set-point of a `heli setpoint` without the keys never arrives; the operator's does.
-  Process outsider({"setpoint", "--config", plain, "--theta", "0.15", "--psi", "0"}, dir, "outsider_setpoint");
+  Process outsider({"setpoint", "--config", plain, "--theta", "0.15", "--psi", "0", "--timeout", "3"}, dir, "outsider_setpoint");
   ASSERT_TRUE(outsider.wait(30));
   EXPECT_EQ(outsider.exit_code(), 1);
   EXPECT_NE(outsider.err().find("no controller is listening"), std::string::npos) << outsider.err();
-  Process operator_setpoint({"setpoint", "--config", config, "--theta", "0.1", "--psi", "0", "--at", "25"}, dir, "operator");
+  // Its join is a handshake with each node (seconds on a loaded machine); still answered before 25 s.
+  Process operator_setpoint({"setpoint", "--config", config, "--theta", "0.1", "--psi", "0", "--at", "25", "--timeout", "12"},
+                            dir, "operator");
   ASSERT_TRUE(operator_setpoint.wait(30));
   EXPECT_EQ(operator_setpoint.exit_code(), 0) << operator_setpoint.err();
 

@@ -172,6 +172,10 @@ int main(int argc, char** argv) {
   setpoint->add_option("--theta", theta, "pitch set-point, rad")->required();
   setpoint->add_option("--psi", psi, "yaw set-point, rad")->required();
   setpoint->add_option("--at", at, "in force from this time of the run, s (default: at once)");
+  double setpoint_timeout = 10;
+  setpoint->add_option("--timeout", setpoint_timeout, "s to wait for a controller, and then for its answer")
+      ->check(CLI::Range(0.1, 60.0))
+      ->capture_default_str();
 
   double arm_timeout = 5;
   auto* arm = app.add_subcommand("arm", "re-arm the plant or the board after a failsafe or a disarm (acknowledged)");
@@ -396,7 +400,7 @@ int main(int argc, char** argv) {
       }
       return heli::run_sim(sim_options, c, scenario);
     }
-    if (*setpoint) return heli::send_setpoint(c, theta, psi, at);
+    if (*setpoint) return heli::send_setpoint(c, theta, psi, at, setpoint_timeout);
     if (*arm || *disarm) return heli::send_arm_request(c, bool(*arm), arm_timeout);
     heli::install_stop_handlers();
     for (auto [cmd, node] : {std::pair{plant, "plant"}, {estimator, "estimator"}, {controller, "controller"},

@@ -5,10 +5,6 @@
 namespace heli {
 namespace {
 
-// A controller answers a set-point when it takes it: at its next estimate or within 20 ms (a
-// gateway at its next board sample).
-constexpr double kAnswerTimeout = 5.0;  // s, generous: a loaded machine delays the answer
-
 msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t index, std::size_t count) {
   msg::SetPoint s;
   s.stamp(stamp);
@@ -33,7 +29,7 @@ int run_scenario_source(const Config& config, const Scenario& scenario) {
   return 0;
 }
 
-int send_setpoint(const Config& config, double theta, double psi, double at) {
+int send_setpoint(const Config& config, double theta, double psi, double at, double timeout) {
   auto log = node_logger("setpoint");
   const std::string why = check_setpoint(theta, psi, config.setpoints);
   if (!why.empty()) {
@@ -50,8 +46,9 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
   // whose reader matches late, and the answer a reader of ours that its writer matched late.
   Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
   Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
-  if (!wait_until([&] { return answers.matched() > 0; }, 5.0)) {
-    log->error("no controller is listening on domain {} (waited 5 s)", config.dds.domain);
+  if (!wait_until([&] { return answers.matched() > 0; }, timeout)) {
+    log->error("no controller is listening on domain {} (waited {:g} s, --timeout{})", config.dds.domain, timeout,
+               config.dds.security_dir.empty() ? "" : "; a secured join is a handshake with each node");
     return 1;
   }
   const int controllers = answers.matched();  // a hot standby answers too: every one must accept
@@ -74,10 +71,12 @@ int send_setpoint(const Config& config, double theta, double psi, double at) {
         }
         return accepted + refused >= controllers;
       },
-      kAnswerTimeout);
+      // A controller answers when it takes the set-point: at its next estimate or within 20 ms
+      // (a gateway at its next board sample).
+      timeout);
   if (refused > 0) return 3;
   if (accepted < controllers) {
-    log->error("{} of {} controllers answered within {} s", accepted, controllers, kAnswerTimeout);
+    log->error("{} of {} controllers answered within {:g} s (--timeout)", accepted, controllers, timeout);
     return 1;
   }
   log->info("accepted: theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);

@@ -10,9 +10,9 @@ namespace heli {
 int run_scenario_source(const Config& config, const Scenario& scenario);
 
 // Sends one set-point, in force from `at` (0 = at once), and waits for every listening
-// controller's answer on heli/setpoint_ack. 0 accepted; 1 no controller listens or answers
-// within 5 s; 2 invalid here (not finite, outside config.setpoints); 3 refused by a controller
-// (e.g. its schedule is full), with its reason.
-int send_setpoint(const Config& config, double theta, double psi, double at);
+// controller's answer on heli/setpoint_ack. 0 accepted; 1 no controller listens, or one does not
+// answer, within `timeout` s (each); 2 invalid here (not finite, outside config.setpoints); 3
+// refused by a controller (e.g. its schedule is full), with its reason.
+int send_setpoint(const Config& config, double theta, double psi, double at, double timeout);
 
 }  // namespace heli

@@ -98,9 +98,12 @@ PeerStates::PeerStates(Participant& participant)
 
 void PeerStates::poll() {
   msg::NodeState s;
-  while (reader_.take(s)) {
-    states_[s.node().to_string()] = static_cast<topics::NodeStateValue>(s.state());
-    details_[s.node().to_string()] = s.detail().to_string();
+  fdds::SampleInfo info;
+  while (reader_.take(s, info)) {
+    const std::string node = s.node().to_string();
+    states_[node] = static_cast<topics::NodeStateValue>(s.state());
+    details_[node] = s.detail().to_string();
+    participants_[node] = eprosima::fastrtps::rtps::iHandle2GUID(info.publication_handle).guidPrefix;
   }
 }
 

@@ -42,15 +42,18 @@ class ControllerNode {
     const bool ok = wait_until(
         [&] {
           take_setpoints();
-          return estimate_reader_.matched() > 0 && command_writer_.matched() > 0 &&
+          // Not matched(): the controller's own command reader (watch_owner) is matched too.
+          return estimate_reader_.matched() > 0 && node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) &&
                  (!options_.wait_for_setpoints || schedule_.complete());
         },
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
-      node_.log->error("not ready within {} s (estimate writers {}, command readers {}, set-point schedule {})",
-                  options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
-                  schedule_.complete() ? "complete" : "incomplete");
+      node_.log->error("not ready within {} s (estimate writers {}, command readers {}, a plant's or gateway's among them: "
+                       "{}, set-point schedule {})",
+                       options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
+                       node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) ? "yes" : "no",
+                       schedule_.complete() ? "complete" : "incomplete");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready", and an estimate that arrived

@@ -65,11 +65,17 @@ class EstimatorNode {
   }
 
   int run() {
-    if (!wait_until([&] { return measurement_reader_.matched() > 0 && estimate_writer_.matched() > 0; },
-                    options_.startup_timeout)) {
+    if (!wait_until(
+            [&] {
+              return measurement_reader_.matched() > 0 &&
+                     node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"});
+            },
+            options_.startup_timeout)) {
       if (stop_requested()) return 0;
-      node_.log->error("no plant and controller within {} s (measurement writers {}, estimate readers {})",
-                  options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched());
+      node_.log->error("no plant and controller within {} s (measurement writers {}, estimate readers {}, a controller's "
+                       "among them: {})",
+                       options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched(),
+                       node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) ? "yes" : "no");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready" (see the controller).

@@ -53,7 +53,8 @@ class Gateway {
         [&] {
           service_serial(0.0);
           return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
-                 node_.peers.all_ready(options_.wait_for);
+                 node_.peers.all_ready(options_.wait_for) &&
+                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for);
         },
         options_.startup_timeout);
     if (!ok) {

@@ -125,7 +125,9 @@ int hz(const Config& config, const HzOptions& options) {
   while (!stop_requested()) {
     const double deadline = discovery.of(options.topic).offered_deadline;
     while (reader.take(sample, info)) {
-      const double at = info.reception_timestamp.seconds() + info.reception_timestamp.nanosec() * 1e-9;
+      // When it became available: a reliable reader delivers in order, so a sample received
+      // after a lost one waits for the lost one's repair (and was received before it).
+      const double at = std::max(last, info.reception_timestamp.seconds() + info.reception_timestamp.nanosec() * 1e-9);
       ++samples;
       if (last >= 0) {
         intervals.push_back(at - last);

@@ -79,7 +79,10 @@ class PlantNode {
  private:
   bool wait_for_peers() {
     const bool ok = wait_until(
-        [&] { return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && node_.peers.all_ready(options_.wait_for); },
+        [&] {
+          return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && node_.peers.all_ready(options_.wait_for) &&
+                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for);
+        },
         options_.startup_timeout);
     if (!ok && !stop_requested())
       node_.log->error("peers not ready within {} s (waiting for: {}; measurement readers {}, command writers {})",

@@ -11,6 +11,7 @@
 #include <mutex>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
+#include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
@@ -85,9 +86,35 @@ class Waiter {
 // by it (related sample identity).
 using SampleIdentity = eprosima::fastrtps::rtps::SampleIdentity;
 
+// The participants whose readers a writer has matched. A writer matches a reader some time
+// after the reader matched it, so a consumer that says ready may not be reached yet: what a
+// producer writes before is lost to it (a volatile reader gets nothing written before its match).
+class MatchedReaders : public fdds::DataWriterListener {
+ public:
+  void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& status) override {
+    const auto participant = eprosima::fastrtps::rtps::iHandle2GUID(status.last_subscription_handle).guidPrefix;
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (status.current_count_change > 0) participants_.insert(participant);
+    auto found = participants_.find(participant);
+    if (status.current_count_change < 0 && found != participants_.end()) participants_.erase(found);
+  }
+  bool includes(const eprosima::fastrtps::rtps::GuidPrefix_t& participant) const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return participants_.count(participant) > 0;
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::multiset<eprosima::fastrtps::rtps::GuidPrefix_t> participants_;  // one entry per matched reader
+};
+
 template <class T>
 class Writer {
  public:
+  Writer(Writer&&) = default;
+  ~Writer() {
+    if (matched_readers_) writer_->set_listener(nullptr);  // no callback into a destroyed listener
+  }
   bool write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
   // Writes a request; `identity` is what its replies will name.
   bool write(const T& sample, SampleIdentity& identity) {
@@ -120,11 +147,16 @@ class Writer {
     writer_->get_publication_matched_status(s);
     return s.current_count;
   }
+  // True if this writer has matched a reader of that participant.
+  bool reaches(const eprosima::fastrtps::rtps::GuidPrefix_t& participant) const {
+    return matched_readers_->includes(participant);
+  }
 
  private:
   friend class Participant;
-  explicit Writer(fdds::DataWriter* w) : writer_(w) {}
+  Writer(fdds::DataWriter* w, std::unique_ptr<MatchedReaders> matched) : writer_(w), matched_readers_(std::move(matched)) {}
   fdds::DataWriter* writer_;
+  std::unique_ptr<MatchedReaders> matched_readers_;
 };
 
 template <class T>
@@ -237,10 +269,13 @@ class Participant {
   template <class T>
   Writer<T> writer(const QosOptions& options = {}) {
     using Tr = topics::Traits<T>;
-    fdds::DataWriter* w = publisher_->create_datawriter(
-        topic(Tr::name, new typename Tr::PubSubType()), writer_qos(Tr::qos, options));
+    // The listener from the start: set later, it would miss the readers matched in between.
+    auto matched = std::make_unique<MatchedReaders>();
+    fdds::DataWriter* w = publisher_->create_datawriter(topic(Tr::name, new typename Tr::PubSubType()),
+                                                        writer_qos(Tr::qos, options), matched.get(),
+                                                        fdds::StatusMask::publication_matched());
     if (w == nullptr) throw std::runtime_error(std::string("cannot create a writer for ") + Tr::name);
-    return Writer<T>(w);
+    return Writer<T>(w, std::move(matched));
   }
 
   template <class T>

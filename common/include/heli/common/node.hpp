@@ -5,8 +5,10 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <initializer_list>
 #include <map>
 #include <memory>
 #include <string>
@@ -63,6 +65,22 @@ class PeerStates {
   // True once every named node has reported ready, running or failsafe (alive, waiting for input).
   bool all_ready(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
+  // True once `writer` has matched a reader of one of `consumers` (nodes seen on node_state): a
+  // producer that waits for this before its first sample loses none of it to that consumer.
+  template <class T>
+  bool reaches_one_of(const Writer<T>& writer, std::initializer_list<std::string> consumers) {
+    poll();
+    for (const std::string& node : consumers) {
+      auto found = participants_.find(node);
+      if (found != participants_.end() && writer.reaches(found->second)) return true;
+    }
+    return false;
+  }
+  // The same, for a producer that waits for `waited` (--wait-for): only if `consumer` is one.
+  template <class T>
+  bool reaches_if_waited(const Writer<T>& writer, const std::string& consumer, const std::vector<std::string>& waited) {
+    return std::find(waited.begin(), waited.end(), consumer) == waited.end() || reaches_one_of(writer, {consumer});
+  }
   // "plant: running (lockstep, ...)" for every node seen.
   std::vector<std::string> describe();
   // The node that drives the run (the plant, or the gateway for a board) has finished it.
@@ -74,6 +92,7 @@ class PeerStates {
   Reader<msg::NodeState> reader_;
   std::map<std::string, topics::NodeStateValue> states_;
   std::map<std::string, std::string> details_;
+  std::map<std::string, eprosima::fastrtps::rtps::GuidPrefix_t> participants_;
 };
 
 // What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
