@@ -12,7 +12,8 @@ printf "dds: {domain: 120, discovery_server: '127.0.0.1:11811'}\n" > config.yaml
 if timeout 120 "$heli" sim --config config.yaml --record run-alone > alone.log 2>&1; then
   echo "FAIL: the run flew without a discovery server"; exit 1
 fi
-grep -q "peers not ready" alone.log || { echo "FAIL: no 'peers not ready' without the server"; tail -20 alone.log; exit 1; }
+grep -q "peers not ready.*not ready: estimator (never seen), controller (never seen)" alone.log ||
+  { echo "FAIL: no 'peers not ready' naming the unseen peers without the server"; tail -20 alone.log; exit 1; }
 
 fastdds discovery -i 0 -l 127.0.0.1 -p 11811 > server.log 2>&1 &
 server=$!

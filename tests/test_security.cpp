@@ -101,7 +101,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   EXPECT_EQ(operator_setpoint.exit_code(), 0) << operator_setpoint.err();
 
   ASSERT_TRUE(sim.wait(90));
-  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err() << sim.out();  // stdout: Fast DDS's own log (security errors)
   const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
   const CsvTable setpoints = CsvTable::read(dir + "/run/setpoint.csv");
   for (double theta : setpoints.column("theta")) EXPECT_NE(theta, 0.15) << "the outsider's set-point was recorded";

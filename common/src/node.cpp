@@ -107,25 +107,35 @@ void PeerStates::poll() {
   }
 }
 
-std::vector<std::string> PeerStates::describe() {
+namespace {
+const char* state_name(topics::NodeStateValue state) {
   static const char* const names[] = {"starting", "ready", "running", "failsafe", "finished"};
+  return names[int(state) < 5 ? int(state) : 0];
+}
+}  // namespace
+
+std::vector<std::string> PeerStates::describe() {
   poll();
   std::vector<std::string> out;
-  for (const auto& [node, state] : states_)
-    out.push_back(node + ": " + names[int(state) < 5 ? int(state) : 0] + " (" + details_[node] + ")");
+  for (const auto& [node, state] : states_) out.push_back(node + ": " + state_name(state) + " (" + details_[node] + ")");
   return out;
 }
 
-bool PeerStates::all_ready(const std::vector<std::string>& nodes) {
+std::string PeerStates::not_ready(const std::vector<std::string>& nodes) {
   poll();
+  std::string out;
   for (const std::string& n : nodes) {
     auto it = states_.find(n);
-    if (it == states_.end()) return false;
     // A node in failsafe is alive and waiting for its input (a restarted plant's, say).
-    if (it->second == topics::NodeStateValue::starting || it->second == topics::NodeStateValue::finished) return false;
+    if (it != states_.end() && it->second != topics::NodeStateValue::starting &&
+        it->second != topics::NodeStateValue::finished)
+      continue;
+    out += (out.empty() ? "" : ", ") + n + (it == states_.end() ? " (never seen)" : std::string(" (") + state_name(it->second) + ")");
   }
-  return true;
+  return out;
 }
+
+bool PeerStates::all_ready(const std::vector<std::string>& nodes) { return not_ready(nodes).empty(); }
 
 bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) {
   poll();

@@ -59,10 +59,12 @@ class Gateway {
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
-      node_.log->error("not ready within {} s: serial {} ({}), measurement readers {}, command writers {}, nodes waited for "
-                       "(--wait-for {}) ready: {}",
+      const std::string waiting = node_.peers.not_ready(options_.wait_for);
+      node_.log->error("not ready within {} s: serial {} ({}), measurement readers {} (the estimator's among them: {}), "
+                       "command writers {}, nodes waited for (--wait-for {}) not ready: {}",
                        options_.startup_timeout, options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(),
-                       command_reader_.matched(), nodes, node_.peers.all_ready(options_.wait_for) ? "yes" : "no");
+                       node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) ? "yes" : "no",
+                       command_reader_.matched(), nodes, waiting.empty() ? "none" : waiting);
       return 1;
     }
     arm();

@@ -85,9 +85,12 @@ class PlantNode {
         },
         options_.startup_timeout);
     if (!ok && !stop_requested())
-      node_.log->error("peers not ready within {} s (waiting for: {}; measurement readers {}, command writers {})",
-                  options_.startup_timeout, join(options_.wait_for), measurement_writer_.matched(),
-                  command_reader_.matched());
+      node_.log->error("peers not ready within {} s (--wait-for {}; not ready: {}; measurement readers {}, the estimator's "
+                       "among them: {}; command writers {})",
+                       options_.startup_timeout, join(options_.wait_for), node_.peers.not_ready(options_.wait_for),
+                       measurement_writer_.matched(),
+                       node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) ? "yes" : "no",
+                       command_reader_.matched());
     return ok;
   }
 

@@ -64,6 +64,9 @@ class PeerStates {
   void poll();
   // True once every named node has reported ready, running or failsafe (alive, waiting for input).
   bool all_ready(const std::vector<std::string>& nodes);
+  // Those of `nodes` that are not, with what was last seen of each: "controller (starting),
+  // setpoints (never seen)"; empty when all are ready.
+  std::string not_ready(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
   // True once `writer` has matched a reader of one of `consumers` (nodes seen on node_state): a
   // producer that waits for this before its first sample loses none of it to that consumer.
