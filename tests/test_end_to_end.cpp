@@ -194,6 +194,29 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
   std::system("fastdds shm clean > /dev/null 2>&1");
 }
 
+// On a link that drops a tenth of the datagrams (faults.drop_percent, real time) the run goes on
+// without a failsafe, and the summary counts the samples no command reached, as the recording has
+// them.
+TEST(EndToEnd, ALossyRunCountsTheSamplesWithoutTheirCommand) {
+  const std::string dir = test::make_test_dir("lossy-sim");
+  const std::string scenario = test::write_file(dir + "/step.yaml", "duration: 8\nsetpoints:\n  - {t: 1, theta: 0.1, psi: 0}\n");
+  Process sim({"sim", "--realtime", "--config", test::write_file(dir + "/config.yaml", "dds: {domain: 48, transport: udp}\nfaults: {drop_percent: 10}\n"),
+               "--scenario", scenario, "--record", dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(120));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable truth = CsvTable::read(dir + "/run/plant_truth.csv");
+  std::size_t without = 0;
+  for (std::size_t r = 0; r < truth.rows(); ++r) {
+    EXPECT_EQ(truth.column("failsafe")[r], 0) << "k=" << r;
+    without += truth.column("command_latency")[r] < 0;
+  }
+  ASSERT_GT(without, 0u) << "no command was lost at 10 % loss";
+  EXPECT_NE(sim.out().find("samples without their command: " + std::to_string(without) + " (bridged by the last command's plan"),
+            std::string::npos)
+      << sim.out();
+}
+
 TEST(EndToEnd, CtrlCStopsEveryNode) {
   const std::string dir = test::make_test_dir("sigint");
   const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");

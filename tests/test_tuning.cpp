@@ -10,6 +10,7 @@
 #include <filesystem>
 #include <map>
 #include <sstream>
+#include <thread>
 
 #include "heli/common/step_metrics.hpp"
 #include "heli/monitor/csv_table.hpp"
@@ -122,10 +123,12 @@ std::vector<std::map<std::string, std::string>> read_tune_csv(const std::string&
 TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
   const std::string dir = test::make_test_dir("tune");
   Process tune({"tune", "--config", domain_config(dir, 124), "--grid", "R=0.5,1,2", "--grid", "rise_time=0,2.5:0,3.2:0",
-                "--spec", "rise<=4,overshoot<=5", "--sort", "overshoot", "--jobs", "2", "--out", dir + "/tune"},
+                "--spec", "rise<=4,overshoot<=5", "--sort", "overshoot", "--jobs", "64", "--out", dir + "/tune"},
                dir, "tune");
   ASSERT_TRUE(tune.wait(300));
   ASSERT_EQ(tune.exit_code(), 0) << tune.err();
+  const int cpus = int(std::max(1u, std::thread::hardware_concurrency()));
+  if (cpus < 64) EXPECT_NE(tune.err().find("--jobs 64 capped at " + std::to_string(cpus)), std::string::npos) << tune.err();
   const auto rows = read_tune_csv(dir + "/tune/tune.csv");
   ASSERT_EQ(rows.size(), 9u);
   const char* R[] = {"0.5", "1", "2"};

@@ -288,8 +288,12 @@ RunSummary summarize_run(const std::string& dir, const Scenario& scenario, const
   s.solve_time = percentiles(status.column("solve_time"));
   if (exists("plant_truth.csv")) {
     std::vector<double> latency;
-    for (double l : outputs.column("command_latency"))
-      if (l >= 0) latency.push_back(l);
+    const std::vector<double>& latencies = outputs.column("command_latency");
+    const std::vector<double>& failsafe = outputs.column("failsafe");
+    for (std::size_t r = 0; r < latencies.size(); ++r) {
+      if (latencies[r] >= 0) latency.push_back(latencies[r]);
+      s.without_command += latencies[r] < 0 && failsafe[r] == 0;
+    }
     s.command_latency = percentiles(latency);
   }
   return s;
@@ -336,6 +340,10 @@ void print_run_summary(std::ostream& out, const RunSummary& s, const std::string
                   "measurement -> command at the plant: median %.0f us, p90 %.0f us, p99 %.0f us, p99.9 %.0f us, "
                   "max %.0f us (%zu samples)\n",
                   l.median * 1e6, l.p90 * 1e6, l.p99 * 1e6, l.p999 * 1e6, l.max * 1e6, l.count);
+    out << line;
+  }
+  if (s.without_command > 0) {
+    std::snprintf(line, sizeof line, "samples without their command: %zu (bridged by the last command's plan, or held)\n", s.without_command);
     out << line;
   }
   out << "recorded in " << dir << "\n";

@@ -41,6 +41,7 @@ struct RunSummary {
   Percentiles solve_time;       // s
   Percentiles command_latency;  // s, measurement published -> command at the plant
   std::size_t samples = 0, held = 0;
+  std::size_t without_command = 0;  // Bullet plant samples, not in failsafe, that no command reached in time
   FailsafeReport failsafe;  // samples == 0: none
 };
 

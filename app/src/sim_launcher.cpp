@@ -590,6 +590,10 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     summary = summarize_run(dir, scenario, watch.failsafe().source == "plant" ? FailsafeReport{} : watch.failsafe());
     if (options.plot) write_report(dir);
     print_run_summary(std::cout, summary, dir);
+    if (options.lockstep && summary.without_command > 0)
+      log->warn("lockstep: {} samples had no command within the command timeout (a busy machine?): this flight is not "
+                "the exact lockstep one, and another run will differ",
+                summary.without_command);
   } catch (const std::exception& e) {
     log->error("no step table: {}", e.what());
   }

@@ -399,7 +399,14 @@ int run_tune(const TuneOptions& o) {
         throw BadInput(e.what());
       }
     }
-    if (jobs == 0) jobs = int(std::max(1u, std::thread::hardware_concurrency()));
+    const int cpus = int(std::max(1u, std::thread::hardware_concurrency()));
+    if (jobs == 0) jobs = cpus;
+    if (jobs > cpus) {
+      // Each lockstep run keeps its nodes busy: more runs than CPUs starve the nodes' heartbeats,
+      // and their launchers call live nodes frozen.
+      std::fprintf(stderr, "heli tune: --jobs %d capped at %d, the CPUs of this machine\n", jobs, cpus);
+      jobs = cpus;
+    }
     jobs = std::min<int>(jobs, int(tunings.size()));
     first_domain = o.domain >= 0 ? o.domain : base_config.dds.domain;
     if (first_domain + jobs - 1 > 232)
