@@ -76,7 +76,10 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   const std::string plain = test::domain_config(dir, 121);
   const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 121, security: {dir: " + keys() + "}}\n");
   const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
-  Process sim({"sim", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+  // SCHED_FIFO loop nodes, as on a rig: the secured flight is not what this test measures, and
+  // beside other tests a starved node would fail safe (rightly) and fail it.
+  Process sim({"sim", "--realtime", "--rt-priority", "10", "--config", config, "--scenario", scenario, "--record", dir + "/run"},
+              dir, "sim");
 
   {
     DiscoveryCounter outsider_discovery;

@@ -85,8 +85,12 @@ std::string header(const std::string& kind) {
   return text;
 }
 
-// Only authenticated participants join; discovery, liveliness, every RTPS message and every
-// topic's data are encrypted (AES-GCM) and read and write access is checked per topic.
+// Only authenticated participants join; discovery, liveliness and every RTPS message (so every
+// topic's data) are encrypted and signed (AES-GCM), and read and write access is checked per
+// topic. No per-topic data or metadata protection on top: Fast DDS 2.9 then exchanges keys per
+// pair of endpoints, once and without retry, and on a loaded machine a reader sometimes never
+// got its writer's (unmatched for good while the writer counted it matched: 1 secured run in 5
+// beside two other tests); RTPS protection already covers those bytes.
 std::string governance() {
   return header("governance") +
          "  <domain_access_rules>\n"
@@ -104,8 +108,8 @@ std::string governance() {
          "          <enable_liveliness_protection>true</enable_liveliness_protection>\n"
          "          <enable_read_access_control>true</enable_read_access_control>\n"
          "          <enable_write_access_control>true</enable_write_access_control>\n"
-         "          <metadata_protection_kind>ENCRYPT</metadata_protection_kind>\n"
-         "          <data_protection_kind>ENCRYPT</data_protection_kind>\n"
+         "          <metadata_protection_kind>NONE</metadata_protection_kind>\n"
+         "          <data_protection_kind>NONE</data_protection_kind>\n"
          "        </topic_rule>\n"
          "      </topic_access_rules>\n"
          "    </domain_rule>\n"

@@ -38,6 +38,10 @@ using topics::NodeStateValue;
 constexpr int kNodeNice = -10;
 // s between two turns of the launcher's loop (each waits 5 ms) that mean it was not running.
 constexpr double kSelfStall = 0.25;
+// A node that ends by itself (the recorder, once it saw the run finished) may have seen the
+// driver's "finished" before this launcher did: its exit 0 is a failure only if the driver has
+// not finished this long after it (s).
+constexpr double kCleanExitGrace = 2.0;
 const char* const kFaultNodes[] = {"plant", "estimator", "controller", "standby", "setpoints", "recorder", "gateway", "board"};
 const char* const kFaultActions[] = {"kill", "stop", "cont", "restart"};
 
@@ -508,6 +512,8 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   Child& recorder = *find(children, "recorder");
   std::vector<bool> injected(options.faults.size(), false);
   double last_turn = wall_seconds(), judge_heartbeats_from = 0;
+  Child* clean_exit = nullptr;  // the first node that exited 0 by itself, and when
+  double clean_exit_at = 0;
   while (!stop_requested()) {
     watch.poll();
     for (std::size_t i = 0; i < options.faults.size(); ++i) {
@@ -525,8 +531,17 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       continue;
     }
     // Once the driver has finished the run, the others leave by themselves (the recorder when
-    // the topics are quiet), maybe before the driver's process is gone: no failure.
-    if (done != nullptr && succeeded(*done) && watch.reached(driver.name, NodeStateValue::finished)) continue;
+    // the topics are quiet), maybe before the driver's process is gone: no failure, unless the
+    // driver has not finished kCleanExitGrace after the first of them left.
+    if (done != nullptr && succeeded(*done) && clean_exit == nullptr) {
+      clean_exit = done;
+      clean_exit_at = wall_seconds();
+    }
+    if (clean_exit != nullptr && !watch.reached(driver.name, NodeStateValue::finished) &&
+        wall_seconds() - clean_exit_at > kCleanExitGrace)
+      done = clean_exit;
+    else if (done != nullptr && succeeded(*done))
+      continue;
     if (done != nullptr && hand_over_to_standby(children, *done, watch)) {
       log->error("the {} (pid {}) {}: the standby controller flies on alone", done->name, done->pid,
                  describe_exit(done->status));

@@ -79,8 +79,7 @@ class ControllerNode {
       take_setpoints();
       if (watch_silence()) break;
     }
-    estimate_reader_.on_data(nullptr);
-    std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
+    estimate_reader_.on_data(nullptr);  // returns once a callback in progress has finished
     return 0;
   }
 

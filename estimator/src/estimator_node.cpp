@@ -94,8 +94,7 @@ class EstimatorNode {
       std::lock_guard<std::mutex> lock(mutex_);
       if (watch_silence()) break;
     }
-    measurement_reader_.on_data(nullptr);
-    std::lock_guard<std::mutex> lock(mutex_);  // lets a callback in progress finish
+    measurement_reader_.on_data(nullptr);  // returns once a callback in progress has finished
     return 0;
   }
 

@@ -309,7 +309,17 @@ class MonitorNode {
           return true;
         },
         options_.startup_timeout);
-    if (!ok && !stop_requested()) node_.log->error("not every topic had a writer within {} s", options_.startup_timeout);
+    if (ok || stop_requested()) return ok;
+    // Matched is what recording needs; discovered-but-unmatched points at QoS or security.
+    std::string missing;
+    for (const std::string& topic : options_.wait_for_topics) {
+      const std::string name = "heli/" + topic;
+      if (writers_of(name) > 0) continue;
+      const int discovered = discovery_.of(name).writers;
+      missing += (missing.empty() ? "" : ", ") + name +
+                 (discovered > 0 ? " (" + std::to_string(discovered) + " writer(s) discovered, none matched)" : " (no writer discovered)");
+    }
+    node_.log->error("not every topic had a writer within {} s: {}", options_.startup_timeout, missing);
     return ok;
   }
 

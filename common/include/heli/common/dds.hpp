@@ -22,6 +22,7 @@
 #include <set>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include "heli/common/dds_settings.hpp"
 #include "heli/common/topics.hpp"
@@ -111,10 +112,6 @@ class MatchedReaders : public fdds::DataWriterListener {
 template <class T>
 class Writer {
  public:
-  Writer(Writer&&) = default;
-  ~Writer() {
-    if (matched_readers_) writer_->set_listener(nullptr);  // no callback into a destroyed listener
-  }
   bool write(const T& sample) { return writer_->write(const_cast<T*>(&sample)); }
   // Writes a request; `identity` is what its replies will name.
   bool write(const T& sample, SampleIdentity& identity) {
@@ -154,9 +151,31 @@ class Writer {
 
  private:
   friend class Participant;
-  Writer(fdds::DataWriter* w, std::unique_ptr<MatchedReaders> matched) : writer_(w), matched_readers_(std::move(matched)) {}
+  Writer(fdds::DataWriter* w, const MatchedReaders* matched) : writer_(w), matched_readers_(matched) {}
   fdds::DataWriter* writer_;
-  std::unique_ptr<MatchedReaders> matched_readers_;
+  const MatchedReaders* matched_readers_;  // owned by the participant
+};
+
+// A reader's DDS listener, with the callbacks its owner sets. Installed when the reader is made
+// and owned by the participant, so it outlives the DataReader: a callback can run on a DDS
+// thread at any time until then (while a node stops, too), and a listener replaced or destroyed
+// under a running callback is a use-after-free (a stopping estimator once died of SIGSEGV).
+struct ReaderCallbacks : fdds::DataReaderListener {
+  void on_data_available(fdds::DataReader*) override {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (data) data();
+  }
+  void on_liveliness_changed(fdds::DataReader*, const fdds::LivelinessChangedStatus& s) override {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (!liveliness) return;
+    const Liveliness change = s.alive_count_change > 0       ? Liveliness::alive
+                              : s.not_alive_count_change > 0 ? Liveliness::lost
+                                                             : Liveliness::gone;
+    liveliness(s.last_publication_handle, change);
+  }
+  std::mutex mutex;  // held while a callback runs, so replacing one waits for it
+  std::function<void()> data;
+  std::function<void(const fdds::InstanceHandle_t&, Liveliness)> liveliness;
 };
 
 template <class T>
@@ -179,14 +198,16 @@ class Reader {
   }
   // Calls `callback` on the DDS receive thread whenever data arrives. Reacting right there saves
   // a thread wake-up per hop, which is most of the latency of a lockstep chain.
-  // An empty callback removes it.
+  // An empty callback removes it; it returns once a callback in progress has finished.
   void on_data(std::function<void()> callback) {
-    install([&](Listener& l) { l.data = std::move(callback); });
+    std::lock_guard<std::mutex> lock(callbacks_->mutex);
+    callbacks_->data = std::move(callback);
   }
   // Calls `callback(writer, change)` on a DDS thread whenever a matched writer's liveliness
   // changes.
   void on_liveliness(std::function<void(const fdds::InstanceHandle_t&, Liveliness)> callback) {
-    install([&](Listener& l) { l.liveliness = std::move(callback); });
+    std::lock_guard<std::mutex> lock(callbacks_->mutex);
+    callbacks_->liveliness = std::move(callback);
   }
   // Wakes `waiter` whenever data arrives.
   void notify(Waiter& waiter) {
@@ -195,47 +216,9 @@ class Reader {
 
  private:
   friend class Participant;
-  struct Listener : fdds::DataReaderListener {
-    void on_data_available(fdds::DataReader*) override {
-      if (data) data();
-    }
-    void on_liveliness_changed(fdds::DataReader*, const fdds::LivelinessChangedStatus& s) override {
-      if (!liveliness) return;
-      const Liveliness change = s.alive_count_change > 0       ? Liveliness::alive
-                                : s.not_alive_count_change > 0 ? Liveliness::lost
-                                                               : Liveliness::gone;
-      liveliness(s.last_publication_handle, change);
-    }
-    std::function<void()> data;
-    std::function<void(const fdds::InstanceHandle_t&, Liveliness)> liveliness;
-  };
-  // Replaces the listener by a copy changed by `change` (none if it has no callback left).
-  template <class Change>
-  void install(Change change) {
-    auto next = std::make_unique<Listener>();
-    if (listener_) {
-      next->data = listener_->data;
-      next->liveliness = listener_->liveliness;
-    }
-    change(*next);
-    reader_->set_listener(nullptr);
-    listener_.reset();
-    if (!next->data && !next->liveliness) return;
-    fdds::StatusMask mask = fdds::StatusMask::none();
-    if (next->data) mask << fdds::StatusMask::data_available();
-    if (next->liveliness) mask << fdds::StatusMask::liveliness_changed();
-    listener_ = std::move(next);
-    reader_->set_listener(listener_.get(), mask);
-  }
-  explicit Reader(fdds::DataReader* r) : reader_(r) {}
+  Reader(fdds::DataReader* r, ReaderCallbacks* callbacks) : reader_(r), callbacks_(callbacks) {}
   fdds::DataReader* reader_;
-  std::unique_ptr<Listener> listener_;
-
- public:
-  Reader(Reader&&) = default;
-  ~Reader() {
-    if (listener_) reader_->set_listener(nullptr);  // no callback into a destroyed listener
-  }
+  ReaderCallbacks* callbacks_;  // owned by the participant
 };
 
 // Takes a durable topic (set-points) from heli's writers, which are durable so that a reader
@@ -269,22 +252,27 @@ class Participant {
   template <class T>
   Writer<T> writer(const QosOptions& options = {}) {
     using Tr = topics::Traits<T>;
-    // The listener from the start: set later, it would miss the readers matched in between.
-    auto matched = std::make_unique<MatchedReaders>();
+    // The listener from the start: set later, it would miss the readers matched in between. It
+    // lives as long as the participant: a match callback can run on a DDS thread while a node
+    // is stopping (its peers leave), until the writer is deleted with the participant.
+    auto& matched = *writer_listeners_.emplace_back(std::make_unique<MatchedReaders>());
     fdds::DataWriter* w = publisher_->create_datawriter(topic(Tr::name, new typename Tr::PubSubType()),
-                                                        writer_qos(Tr::qos, options), matched.get(),
+                                                        writer_qos(Tr::qos, options), &matched,
                                                         fdds::StatusMask::publication_matched());
     if (w == nullptr) throw std::runtime_error(std::string("cannot create a writer for ") + Tr::name);
-    return Writer<T>(w, std::move(matched));
+    return Writer<T>(w, &matched);
   }
 
   template <class T>
   Reader<T> reader(ReaderHistory history, const QosOptions& options = {}) {
     using Tr = topics::Traits<T>;
-    fdds::DataReader* r = subscriber_->create_datareader(
-        topic(Tr::name, new typename Tr::PubSubType()), reader_qos(Tr::qos, history, options));
+    auto& callbacks = *reader_listeners_.emplace_back(std::make_unique<ReaderCallbacks>());
+    fdds::StatusMask mask = fdds::StatusMask::data_available();
+    mask << fdds::StatusMask::liveliness_changed();
+    fdds::DataReader* r = subscriber_->create_datareader(topic(Tr::name, new typename Tr::PubSubType()),
+                                                        reader_qos(Tr::qos, history, options), &callbacks, mask);
     if (r == nullptr) throw std::runtime_error(std::string("cannot create a reader for ") + Tr::name);
-    return Reader<T>(r);
+    return Reader<T>(r, &callbacks);
   }
 
   template <class T>
@@ -304,6 +292,9 @@ class Participant {
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, fdds::Topic*> topics_;
+  // Destroyed after the writers and readers (the participant's destructor deletes them).
+  std::vector<std::unique_ptr<MatchedReaders>> writer_listeners_;
+  std::vector<std::unique_ptr<ReaderCallbacks>> reader_listeners_;
   bool data_sharing_ = false;
   bool ros2_names_ = false;
   LoopDelivery loop_delivery_ = LoopDelivery::best_effort;
