@@ -84,13 +84,18 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   {
     DiscoveryCounter outsider_discovery;
     Participant outsider(on_domain(121), "outsider", &outsider_discovery);
-    Participant insider(secured(121), "echo");
     Reader<msg::PlantTruth> outside = outsider.reader<msg::PlantTruth>(ReaderHistory::all);
-    Reader<msg::PlantTruth> inside = insider.reader<msg::PlantTruth>(ReaderHistory::all);
     EXPECT_EQ(truth_samples_within(outside, 4.0), 0) << "a participant without keys read plant_truth";
     EXPECT_EQ(outsider_discovery.writers.load(), 0) << "a participant without keys discovered heli's writers";
-    // A secured participant joins through a handshake with each node: seconds on a loaded machine.
-    EXPECT_GT(truth_samples_within(inside, 30.0, true), 0) << "an authenticated reader got no plant_truth: the run is not flying";
+    // A secured participant joins through a handshake with each node: seconds on a loaded machine,
+    // and a join that stalled is started over by a fresh participant, as `heli setpoint` does.
+    int inside_samples = 0;
+    for (int attempt = 0; attempt < 2 && inside_samples == 0; ++attempt) {
+      Participant insider(secured(121), "echo");
+      Reader<msg::PlantTruth> inside = insider.reader<msg::PlantTruth>(ReaderHistory::all);
+      inside_samples = truth_samples_within(inside, 15.0, true);
+    }
+    EXPECT_GT(inside_samples, 0) << "an authenticated reader got no plant_truth: the run is not flying";
   }
   // The set-point of a `heli setpoint` without the keys never arrives; the operator's does.
   Process outsider({"setpoint", "--config", plain, "--theta", "0.15", "--psi", "0", "--timeout", "3"}, dir, "outsider_setpoint");

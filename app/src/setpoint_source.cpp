@@ -1,5 +1,7 @@
 #include "setpoint_source.hpp"
 
+#include <memory>
+
 #include "heli/common/node.hpp"
 
 namespace heli {
@@ -14,6 +16,17 @@ msg::SetPoint make_setpoint(double stamp, double theta, double psi, std::size_t 
   s.count(std::uint32_t(count));
   return s;
 }
+
+// Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them,
+// naming this set-point's DDS identity. Both topics are durable: the set-point reaches a taker
+// whose reader matches late, and the answer a reader of ours that its writer matched late.
+struct SetpointLink {
+  explicit SetpointLink(const DdsSettings& settings)
+      : dds(settings, "setpoint"), answers(dds.reader<msg::SetpointAck>(ReaderHistory::all)), writer(dds.writer<msg::SetPoint>()) {}
+  Participant dds;
+  Reader<msg::SetpointAck> answers;
+  Writer<msg::SetPoint> writer;
+};
 
 }  // namespace
 
@@ -40,17 +53,23 @@ int send_setpoint(const Config& config, double theta, double psi, double at, dou
     log->error("--at {} rejected: must be a finite time >= 0 s", at);
     return 2;
   }
-  Participant dds(config.dds, "setpoint");
-  // Whoever takes set-points (the controller, or the gateway of an on-board MPC) answers them,
-  // naming this set-point's DDS identity. Both topics are durable: the set-point reaches a taker
-  // whose reader matches late, and the answer a reader of ours that its writer matched late.
-  Reader<msg::SetpointAck> answers = dds.reader<msg::SetpointAck>(ReaderHistory::all);
-  Writer<msg::SetPoint> writer = dds.writer<msg::SetPoint>();
-  if (!wait_until([&] { return answers.matched() > 0; }, timeout)) {
+  // A secured participant sometimes never finished joining a loaded domain (beside other tests:
+  // no match for 30 s); halfway through the timeout a fresh participant starts the join over.
+  const bool secured = !config.dds.security_dir.empty();
+  std::unique_ptr<SetpointLink> link;
+  for (int attempt = 0; attempt < (secured ? 2 : 1); ++attempt) {
+    link = std::make_unique<SetpointLink>(config.dds);
+    if (wait_until([&] { return link->answers.matched() > 0; }, secured ? timeout / 2 : timeout)) break;
+    link.reset();
+    if (secured && attempt == 0) log->warn("no controller after {:g} s: joining again, with a fresh participant", timeout / 2);
+  }
+  if (!link) {
     log->error("no controller is listening on domain {} (waited {:g} s, --timeout{})", config.dds.domain, timeout,
-               config.dds.security_dir.empty() ? "" : "; a secured join is a handshake with each node");
+               secured ? "; a secured join is a handshake with each node" : "");
     return 1;
   }
+  Reader<msg::SetpointAck>& answers = link->answers;
+  Writer<msg::SetPoint>& writer = link->writer;
   const int controllers = answers.matched();  // a hot standby answers too: every one must accept
   SampleIdentity sent;
   writer.write(make_setpoint(at, theta, psi, 0, 1), sent);
