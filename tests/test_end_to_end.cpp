@@ -196,11 +196,12 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
 
 // On a link that drops a tenth of the datagrams (faults.drop_percent, real time) the run goes on
 // without a failsafe, and the summary counts the samples no command reached, as the recording has
-// them.
+// them. The timeouts are the README's for lossy links: at the default 0.2 s, 4 commands lost in a
+// row (a quarter of them are) end in a failsafe, and do within seconds beside two CPU hogs.
 TEST(EndToEnd, ALossyRunCountsTheSamplesWithoutTheirCommand) {
   const std::string dir = test::make_test_dir("lossy-sim");
   const std::string scenario = test::write_file(dir + "/step.yaml", "duration: 8\nsetpoints:\n  - {t: 1, theta: 0.1, psi: 0}\n");
-  Process sim({"sim", "--realtime", "--config", test::write_file(dir + "/config.yaml", "dds: {domain: 48, transport: udp}\nfaults: {drop_percent: 10}\n"),
+  Process sim({"sim", "--realtime", "--config", test::write_file(dir + "/config.yaml", "dds: {domain: 48, transport: udp}\nfaults: {drop_percent: 10}\ntimeouts: {command: 0.5, estimate: 0.5}\n"),
                "--scenario", scenario, "--record", dir + "/run"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(120));
