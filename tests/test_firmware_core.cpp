@@ -109,6 +109,19 @@ class ScriptedBoard : public Board {
 class FirmwareCore : public ::testing::Test {
  protected:
   void SetUp() override { ASSERT_TRUE(firmware.configure(FirmwareConfig{})); }
+  // Arms host control and flies the first command, u = (30, 4) % with `plan`, at its own sample.
+  void fly_first_command(const std::vector<float>& plan) {
+    board.arm(proto::Mode::host_control);
+    firmware.step(board);
+    board.planned_command(board.last_measured_k, 30, 4, plan);
+    firmware.step(board);
+  }
+  void expect_link_lost_with_motors_off() {
+    EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
+    EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
+    EXPECT_EQ(board.motors[0], 0.0f);
+    EXPECT_EQ(board.motors[1], 0.0f);
+  }
   Firmware firmware;
   ScriptedBoard board;
 };
@@ -201,10 +214,7 @@ TEST_F(FirmwareCore, LinkLossInHostControlEndsInFailsafeAfterExactlyTheTimeout) 
     EXPECT_EQ(firmware.state(), proto::BoardState::running) << "tick " << tick;
   }
   firmware.step(board);  // 4 ticks = 200 ms without a command
-  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
-  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
-  EXPECT_EQ(board.motors[0], 0.0f);
-  EXPECT_EQ(board.motors[1], 0.0f);
+  expect_link_lost_with_motors_off();
   // Failsafe is latched: commands and arming do nothing until a disarm.
   board.command(30, 4);
   board.arm(proto::Mode::host_control);
@@ -231,10 +241,7 @@ TEST_F(FirmwareCore, ANonFiniteCommandIsAFault) {
 // input for that sample, and counts it; once the plan has no input left for a tick the board fails
 // safe, here 150 ms after the last command, before the 200 ms link timeout.
 TEST_F(FirmwareCore, AMissingCommandFliesThePlanInputOfItsSampleUntilThePlanIsUsedUp) {
-  board.arm(proto::Mode::host_control);
-  firmware.step(board);
-  board.planned_command(board.last_measured_k, 30, 4, {31, 5, 33, 6});
-  firmware.step(board);  // the command's own sample
+  fly_first_command({31, 5, 33, 6});
   EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);
   EXPECT_NEAR(board.motors[1], 4.0f, 1e-4);
   firmware.step(board);  // the next command is missing: u(k+1|k)
@@ -247,10 +254,7 @@ TEST_F(FirmwareCore, AMissingCommandFliesThePlanInputOfItsSampleUntilThePlanIsUs
   EXPECT_EQ(firmware.plan_samples(), 2u);
   board.sent();
   firmware.step(board);  // no input left for this sample
-  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
-  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
-  EXPECT_EQ(board.motors[0], 0.0f);
-  EXPECT_EQ(board.motors[1], 0.0f);
+  expect_link_lost_with_motors_off();
   EXPECT_EQ(firmware.plan_samples(), 2u);
   int diagnostics = 0;
   for (const auto& m : board.sent()) {  // the failsafe's Status, then the counters
@@ -263,44 +267,31 @@ TEST_F(FirmwareCore, AMissingCommandFliesThePlanInputOfItsSampleUntilThePlanIsUs
 
 // A command without a plan (the host's QP was not optimal) covers its own sample only.
 TEST_F(FirmwareCore, ACommandWithoutAPlanFailsSafeAtTheFirstMissingCommand) {
-  board.arm(proto::Mode::host_control);
-  firmware.step(board);
-  board.planned_command(board.last_measured_k, 30, 4, {});
-  firmware.step(board);
+  fly_first_command({});
   EXPECT_NEAR(board.motors[0], 30.0f, 1e-4);
   firmware.step(board);
-  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
-  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
-  EXPECT_EQ(board.motors[0], 0.0f);
+  expect_link_lost_with_motors_off();
   EXPECT_EQ(firmware.plan_samples(), 0u);
 }
 
 // The plan is not flown past the link timeout: after 3 planned samples (200 ms since the last
 // command arrived) the board fails safe although u(k+4|k) is left.
 TEST_F(FirmwareCore, APlanOlderThanTheLinkTimeoutIsNotFlown) {
-  board.arm(proto::Mode::host_control);
-  firmware.step(board);
-  board.planned_command(board.last_measured_k, 30, 4, {31, 4, 32, 4, 33, 4, 34, 4});
-  firmware.step(board);
+  fly_first_command({31, 4, 32, 4, 33, 4, 34, 4});
   for (int j = 1; j <= 3; ++j) {
     firmware.step(board);
     EXPECT_EQ(firmware.state(), proto::BoardState::running) << j;
     EXPECT_NEAR(board.motors[0], 30.0f + j, 1e-4) << j;
   }
   firmware.step(board);
-  EXPECT_EQ(firmware.state(), proto::BoardState::failsafe);
-  EXPECT_EQ(firmware.fault(), proto::Fault::link_lost);
-  EXPECT_EQ(board.motors[0], 0.0f);
+  expect_link_lost_with_motors_off();
   EXPECT_EQ(firmware.plan_samples(), 3u);
 }
 
 // The input for a sample is the one planned for it: a command that arrives a tick late is flown
 // from its plan (u(k+1|k) at sample k + 2), and the plan before it stood in for its own sample.
 TEST_F(FirmwareCore, ALateCommandIsFlownFromItsPlanAtTheSampleItArrivesFor) {
-  board.arm(proto::Mode::host_control);
-  firmware.step(board);
-  board.planned_command(board.last_measured_k, 30, 4, {31, 4, 32, 4});
-  firmware.step(board);
+  fly_first_command({31, 4, 32, 4});
   const std::uint32_t late = board.last_measured_k;  // its command comes a tick late
   firmware.step(board);
   EXPECT_NEAR(board.motors[0], 31.0f, 1e-4);  // u(k+1|k) of the first command
@@ -317,10 +308,7 @@ TEST_F(FirmwareCore, ALateCommandIsFlownFromItsPlanAtTheSampleItArrivesFor) {
 // Planned inputs go through the bounds and the rate limit like any command (MODEL.md: 0..100 %,
 // |du| <= 5 %/sample), and count as clipped.
 TEST_F(FirmwareCore, PlannedInputsAreRateLimitedAndClamped) {
-  board.arm(proto::Mode::host_control);
-  firmware.step(board);
-  board.planned_command(board.last_measured_k, 30, 4, {90, -20, 150, -20, 150, -20});
-  firmware.step(board);
+  fly_first_command({90, -20, 150, -20, 150, -20});
   const std::uint32_t clipped = firmware.commands_clipped();
   firmware.step(board);
   EXPECT_NEAR(board.motors[0], 35.0f, 1e-4);
