@@ -13,6 +13,7 @@
 #include "e2e_support.hpp"
 #include "heli/common/dds.hpp"
 #include "heli/common/dds_security.hpp"
+#include "heli/common/node.hpp"
 #include "heli/monitor/csv_table.hpp"
 
 namespace heli {
@@ -121,6 +122,30 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   EXPECT_LT(std::abs(at(truth, "theta", 24.9)), 0.02);  // held at 0 until the operator's step
   // 5 s after it: risen, within the step's overshoot (the paper's spec allows 20 %).
   EXPECT_NEAR(at(truth, "theta", 30.0), 0.1, 0.04);
+}
+
+// Fast DDS 2.9 never retries a secured handshake that failed, so a secured node that is not
+// ready after kSecuredJoinPatience starts its join over with a fresh participant. Here its peers
+// come late: the plant joins again, and the node built again flies with them.
+TEST(Security, ASecuredNodeNotReadyAfterItsPatienceJoinsAgainAndStillFlies) {
+  const std::string dir = test::make_test_dir("secured-rejoin");
+  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 128, security: {dir: " + keys() + "}}\n");
+  Process plant({"plant", "--lockstep", "--duration", "1", "--wait-for", "estimator,controller", "--config", config}, dir,
+                "plant");
+  std::this_thread::sleep_for(std::chrono::duration<double>(kSecuredJoinPatience + 1));
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config}, dir, "controller");
+  ASSERT_TRUE(plant.wait(60));
+  EXPECT_EQ(plant.exit_code(), 0) << plant.err();
+  const std::string log = plant.err();
+  const auto again = log.find("joining again, with a fresh participant");
+  ASSERT_NE(again, std::string::npos) << log;
+  EXPECT_EQ(log.find("joining again", again + 1), std::string::npos) << "joined again twice, with its peers there:\n" << log;
+  EXPECT_NE(log.find("finished: flew 21 samples", again), std::string::npos) << log;
+  for (Process* p : {&estimator, &controller}) {
+    ASSERT_TRUE(p->wait(30));
+    EXPECT_EQ(p->exit_code(), 0) << p->err();
+  }
 }
 
 TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {

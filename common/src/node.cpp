@@ -17,6 +17,11 @@ std::mutex g_heartbeat_mutex;
 NodeLifecycle* g_heartbeat = nullptr;
 std::thread::id g_heartbeat_thread;
 
+// The process's node is built by run_joining, which builds it again on JoinAgain; the time of
+// its first start-up wait (0: none yet), from which its start-up timeout runs.
+bool g_joining = false;
+double g_first_join = 0;
+
 // How long an exiting node waits for its peers to acknowledge its last state (s): a frozen peer
 // costs at most this much at exit.
 constexpr double kLastStateTimeout = 1.0;
@@ -141,6 +146,29 @@ bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) 
   poll();
   auto it = states_.find(node);
   return it != states_.end() && it->second == state;
+}
+
+int run_joining(const std::function<int()>& node) {
+  g_joining = true;
+  for (;;) {
+    try {
+      return node();
+    } catch (const JoinAgain&) {
+      // The node, its participant with it, is gone: the next one is a new identity to every peer.
+    }
+  }
+}
+
+bool NodeContext::wait_to_join(const std::function<bool()>& ready, double timeout_s) {
+  const double now = wall_seconds();
+  if (g_first_join == 0) g_first_join = now;
+  const double left = g_first_join + timeout_s - now;
+  const bool retry = g_joining && secured && left > kSecuredJoinPatience;
+  if (wait_until(ready, retry ? kSecuredJoinPatience : left)) return true;
+  if (!retry || stop_requested()) return false;
+  log->warn("not ready after {:g} s: joining again, with a fresh participant (Fast DDS 2.9 never retries a secured "
+            "handshake that failed)", kSecuredJoinPatience);
+  throw JoinAgain{};
 }
 
 SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, const char* what, const char* doing,

@@ -39,7 +39,7 @@ class ControllerNode {
   }
 
   int run() {
-    const bool ok = wait_until(
+    const bool ok = node_.wait_to_join(
         [&] {
           take_setpoints();
           // Not matched(): the controller's own command reader (watch_owner) is matched too.
@@ -290,7 +290,7 @@ class ControllerNode {
 }  // namespace
 
 int run_controller_node(const Config& config, const ControllerNodeOptions& options) {
-  return ControllerNode(config, options).run();
+  return run_joining([&] { return ControllerNode(config, options).run(); });
 }
 
 }  // namespace heli

@@ -65,7 +65,7 @@ class EstimatorNode {
   }
 
   int run() {
-    if (!wait_until(
+    if (!node_.wait_to_join(
             [&] {
               return measurement_reader_.matched() > 0 &&
                      node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"});
@@ -171,7 +171,7 @@ class EstimatorNode {
 }  // namespace
 
 int run_estimator_node(const Config& config, const EstimatorNodeOptions& options) {
-  return EstimatorNode(config, options).run();
+  return run_joining([&] { return EstimatorNode(config, options).run(); });
 }
 
 }  // namespace heli

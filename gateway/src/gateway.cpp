@@ -49,7 +49,7 @@ class Gateway {
     for (const std::string& n : options_.wait_for) nodes += (nodes.empty() ? "" : ",") + n;
     node_.log->info("waiting up to {:g} s for {} and the nodes {} (--wait-for) before arming the board",
                     options_.startup_timeout, options_.port, nodes.empty() ? "(none)" : nodes);
-    const bool ok = wait_until(
+    const bool ok = node_.wait_to_join(
         [&] {
           service_serial(0.0);
           return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
@@ -438,7 +438,7 @@ int run_gateway(const Config& config, const GatewayOptions& options) {
     node_logger("gateway")->error("--port {}: {}", options.port, why);
     return 2;
   }
-  return Gateway(config, options).run();
+  return run_joining([&] { return Gateway(config, options).run(); });
 }
 
 }  // namespace heli

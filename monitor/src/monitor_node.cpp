@@ -302,7 +302,7 @@ class MonitorNode {
 
  private:
   bool wait_for_writers() {
-    const bool ok = wait_until(
+    const bool ok = node_.wait_to_join(
         [&] {
           for (const std::string& topic : options_.wait_for_topics)
             if (writers_of("heli/" + topic) == 0) return false;
@@ -495,7 +495,7 @@ class MonitorNode {
 }  // namespace
 
 int run_monitor_node(const Config& config, const MonitorOptions& options) {
-  return MonitorNode(config, options).run();
+  return run_joining([&] { return MonitorNode(config, options).run(); });
 }
 
 }  // namespace heli

@@ -78,7 +78,7 @@ class PlantNode {
 
  private:
   bool wait_for_peers() {
-    const bool ok = wait_until(
+    const bool ok = node_.wait_to_join(
         [&] {
           return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && node_.peers.all_ready(options_.wait_for) &&
                  node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for);
@@ -342,7 +342,7 @@ class PlantNode {
 }  // namespace
 
 int run_plant_node(const Config& config, const PlantNodeOptions& options) {
-  return PlantNode(config, options).run();
+  return run_joining([&] { return PlantNode(config, options).run(); });
 }
 
 }  // namespace heli

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <map>
 #include <memory>
@@ -98,17 +99,48 @@ class PeerStates {
   std::map<std::string, eprosima::fastrtps::rtps::GuidPrefix_t> participants_;
 };
 
+// Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
+// passes; false on stop or timeout.
+template <class Predicate>
+bool wait_until(Predicate ready, double timeout_s) {
+  const double deadline = wall_seconds() + timeout_s;
+  while (!ready()) {
+    if (stop_requested() || wall_seconds() > deadline) return false;
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  return true;
+}
+
+// Fast DDS 2.9 never retries a DDS Security handshake that failed once (a fresh remote identity
+// is the only thing that starts one again; 2.10+ retries): one pair of nodes in a secured run
+// on a loaded machine then never matched. A secured node that is not ready after this long
+// starts its join over, with a fresh participant (s).
+constexpr double kSecuredJoinPatience = 10.0;
+
+// Thrown by NodeContext::wait_to_join to have run_joining build the node again.
+struct JoinAgain {};
+
+// Builds and runs a node (`node()` does both); on a secured domain, builds it again each time
+// its start-up wait starts the join over (NodeContext::wait_to_join).
+int run_joining(const std::function<int()>& node);
+
 // What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
 // its view of the other nodes' states.
 struct NodeContext {
   NodeContext(const DdsSettings& settings, const std::string& node, fdds::DomainParticipantListener* listener = nullptr)
-      : log(node_logger(node)), dds(settings, node, listener), lifecycle(dds, node, log), peers(dds) {
+      : log(node_logger(node)), dds(settings, node, listener), lifecycle(dds, node, log), peers(dds),
+        secured(!settings.security_dir.empty()) {
     log->info("DDS domain {} (--domain, or dds.domain of --config; built in 0)", settings.domain);
   }
+  // The node's start-up wait: wait_until(ready, timeout_s), the timeout counted from the
+  // process's first start-up wait. Under run_joining on a secured domain, a join that is not
+  // complete after kSecuredJoinPatience, and not yet at its timeout, throws JoinAgain.
+  bool wait_to_join(const std::function<bool()>& ready, double timeout_s);
   std::shared_ptr<spdlog::logger> log;
   Participant dds;
   NodeLifecycle lifecycle;
   PeerStates peers;
+  const bool secured;
 };
 
 // Admits one sample (epoch, k) of `stream`, the node's input of kind `what` ("measurement"):
@@ -123,17 +155,5 @@ SampleStream::Verdict admit_sample(NodeContext& node, SampleStream& stream, cons
 // is in failsafe with the reason "no <input> for N ms: <consequence>".
 bool watch_input_silence(NodeLifecycle& lifecycle, PeerStates& peers, double last_input, double timeout,
                          const std::string& input, const std::string& consequence, bool stay);
-
-// Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
-// passes; false on stop or timeout.
-template <class Predicate>
-bool wait_until(Predicate ready, double timeout_s) {
-  const double deadline = wall_seconds() + timeout_s;
-  while (!ready()) {
-    if (stop_requested() || wall_seconds() > deadline) return false;
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
-  }
-  return true;
-}
 
 }  // namespace heli
