@@ -46,6 +46,8 @@ const char* const kFaultNodes[] = {"plant", "estimator", "controller", "standby"
 const char* const kFaultActions[] = {"kill", "stop", "cont", "restart"};
 
 struct Child {
+  Child(std::string name, std::vector<std::string> args, int failure_code, bool essential = false)
+      : name(std::move(name)), args(std::move(args)), failure_code(failure_code), essential(essential) {}
   std::string name;  // as on heli/node_state and in --fault
   std::vector<std::string> args;
   int failure_code = 1;    // the launcher's exit code when this node fails
@@ -56,7 +58,35 @@ struct Child {
   bool killed_by_fault = false;
   std::string stopped_by;  // the --fault that stopped it (until a cont)
   bool replaced = false;   // the primary controller, dead or frozen, whose standby flies on
+  // While its heartbeat is lost: its main thread's count of sleeps, and since when it is so.
+  long sleeps = -1;
+  double sleeps_since = 0;
 };
+
+// A lost heartbeat means a frozen node only if the OS agrees: its main thread is stopped
+// (SIGSTOP, a debugger) or has not gone to sleep by itself for this long (s; a live main loop
+// sleeps every 20 ms at most). One that goes on sleeping and waking is alive, its beats late: on
+// a loaded machine a live estimator's and recorder's heartbeats once lapsed, two runs at once.
+constexpr double kFrozenConfirm = 0.25;
+
+// What /proc says of a process's main thread: "" if it is running its loop, else why not.
+std::string main_thread_stuck(Child& c, double now) {
+  const std::string pid = std::to_string(c.pid);
+  std::ifstream status("/proc/" + pid + "/task/" + pid + "/status");
+  long sleeps = -1;
+  for (std::string line; std::getline(status, line);) {
+    const std::size_t state = line.rfind("State:", 0) == 0 ? line.find_first_not_of(" \t", 6) : std::string::npos;
+    if (state != std::string::npos && (line[state] == 'T' || line[state] == 't')) return "its main thread is stopped";
+    if (line.rfind("voluntary_ctxt_switches:", 0) == 0) sleeps = std::atol(line.c_str() + 24);
+  }
+  if (sleeps != c.sleeps) {
+    c.sleeps = sleeps;
+    c.sleeps_since = now;
+    return "";
+  }
+  if (now - c.sleeps_since < kFrozenConfirm) return "";
+  return sleeps < 0 ? "" : "its main thread has not slept, nor beaten, for " + std::to_string(int(kFrozenConfirm * 1000)) + " ms";
+}
 
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
 
@@ -301,16 +331,18 @@ class DomainWatch {
     failsafe_.first = latest_;
   }
 
-  Waiter waiter_;  // before the readers that notify it
+  const double Ts_, speed_;
+  // Before the participant, which outlives them otherwise: a DDS thread can call the readers'
+  // callbacks (which use them) until the participant is gone.
+  Waiter waiter_;
+  std::mutex mutex_;
+  std::vector<std::pair<fdds::InstanceHandle_t, Liveliness>> events_;  // from a DDS thread
   Participant dds_;
   Reader<msg::NodeState> states_;
   Reader<msg::Measurement> measurements_;
   std::unique_ptr<Reader<msg::LinkStatus>> links_;
-  std::mutex mutex_;
-  std::vector<std::pair<fdds::InstanceHandle_t, Liveliness>> events_;  // from a DDS thread
   std::map<fdds::InstanceHandle_t, Heartbeat> heartbeats_;      // by node_state writer
   std::map<std::string, NodeStateValue> states_of_;
-  const double Ts_, speed_;
   bool started_ = false;
   double flown_ = 0, floor_ = 0, last_arrival_ = 0;  // s of stamps; s of the run's clock; wall s
   SampleRef latest_;
@@ -561,12 +593,18 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     if (now - last_turn > kSelfStall) judge_heartbeats_from = now + topics::kHeartbeatLease;
     last_turn = now;
     Child* frozen = nullptr;
-    for (Child& c : children)
-      if (!c.exited && now >= judge_heartbeats_from && watch.frozen(c.name)) frozen = &c;
+    std::string stuck;
+    for (Child& c : children) {
+      if (c.exited || now < judge_heartbeats_from || !watch.frozen(c.name)) continue;
+      if (const std::string why = main_thread_stuck(c, now); !why.empty()) {
+        frozen = &c;
+        stuck = why;
+      }
+    }
     if (frozen != nullptr) {
       const bool replaced = hand_over_to_standby(children, *frozen, watch);
-      log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s{}: {}", frozen->name, frozen->pid,
-                 topics::kHeartbeatLease, frozen->stopped_by.empty() ? "" : " (stopped by --fault " + frozen->stopped_by + ")",
+      log->error("the {} (pid {}) is frozen: no heartbeat for {:.2f} s, and {}{}: {}", frozen->name, frozen->pid,
+                 topics::kHeartbeatLease, stuck, frozen->stopped_by.empty() ? "" : " (stopped by --fault " + frozen->stopped_by + ")",
                  replaced ? "killed it; the standby controller flies on alone" : "stopping every node");
       if (replaced) continue;
       stop_after_freeze(children, *frozen);
