@@ -17,7 +17,8 @@ rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK" || exit 1
 fail() { echo "FAIL: $*"; exit 1; }
 pids=()
 cleanup() {
-  for p in "${pids[@]}"; do kill "$p" 2>/dev/null; done
+  # Their children too: `fastdds discovery` is a wrapper that runs the server as its child.
+  for p in "${pids[@]}"; do pkill -P "$p" 2>/dev/null; kill "$p" 2>/dev/null; done
   wait 2>/dev/null
   ip netns del "$A" 2>/dev/null; ip netns del "$B" 2>/dev/null
 }
@@ -29,6 +30,9 @@ ip -n "$A" addr add 10.77.0.1/24 dev veth-a && ip -n "$B" addr add 10.77.0.2/24 
 for ns in "$A" "$B"; do ip -n "$ns" link set lo up; done
 ip -n "$A" link set veth-a up && ip -n "$B" link set veth-b up
 on() { local ns=$1; shift; ip netns exec "$ns" "$@"; }
+# In the background: `ip netns exec` execs the command, so $! is the node's own pid (a function
+# in the background is a subshell, whose kill left the node running after the test).
+on_bg() { local ns=$1; shift; exec ip netns exec "$ns" "$@"; }
 
 # Host A's and host B's config (README "Across hosts").
 config() {  # FILE ADDRESS EXTRA
@@ -58,8 +62,8 @@ plant_mode=--lockstep
 [ "$MODE" = lossy ] && plant_mode=--realtime
 
 start_b_loop() {  # the estimator and the MPC on host B
-  on "$B" "$HELI" estimator --config b.yaml > estimator.log 2>&1 & pids+=($!); est=$!
-  on "$B" "$HELI" controller --config b.yaml --wait-setpoints > controller.log 2>&1 & pids+=($!); ctl=$!
+  on_bg "$B" "$HELI" estimator --config b.yaml > estimator.log 2>&1 & pids+=($!); est=$!
+  on_bg "$B" "$HELI" controller --config b.yaml --wait-setpoints > controller.log 2>&1 & pids+=($!); ctl=$!
 }
 
 if [ "$MODE" = server ]; then
@@ -71,12 +75,12 @@ if [ "$MODE" = server ]; then
   [ $code = 1 ] || fail "without a discovery server the plant should not find its peers (exit $code)"
   grep -q "peers not ready" plant-alone.log || fail "plant-alone.log does not say its peers were not ready"
   echo "without the discovery server: the plant found no peers (exit 1), as expected"
-  on "$A" fastdds discovery -i 0 -p 11900 > server.log 2>&1 & pids+=($!)
+  on_bg "$A" fastdds discovery -i 0 -p 11900 > server.log 2>&1 & pids+=($!)
   for f in a.yaml b.yaml; do printf "  discovery_server: '10.77.0.1:11900'\n" >> $f; done
 fi
 
 start_b_loop
-on "$B" "$HELI" scenario --config b.yaml > scenario.log 2>&1 & pids+=($!); scen=$!
+on_bg "$B" "$HELI" scenario --config b.yaml > scenario.log 2>&1 & pids+=($!); scen=$!
 on "$B" "$HELI" monitor --config b.yaml --record run --until-finished --quiet \
   --wait-for-topics measurement,state_estimate,actuator_command,controller_status,plant_truth > recorder.log 2>&1 & pids+=($!); rec=$!
 on "$A" "$HELI" plant --config a.yaml $plant_mode --wait-for estimator,controller,setpoints,recorder > plant.log 2>&1
