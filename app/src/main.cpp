@@ -151,6 +151,8 @@ int main(int argc, char** argv) {
   add_common(estimator, common);
   add_realtime(estimator, common);
   estimator->add_flag("--stay", estimator_options.stay, "once the run is over, wait for the next plant instead of exiting");
+  estimator->add_flag("--lockstep", estimator_options.lockstep,
+                      "the plant runs in lockstep: wait up to 2 s for a measurement before failing safe (not timeouts.estimate)");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
@@ -161,6 +163,8 @@ int main(int argc, char** argv) {
   controller->add_flag("--standby", controller_options.standby,
                        "a hot standby: the plant takes its commands only once the primary has been silent for 100 ms");
   controller->add_flag("--stay", controller_options.stay, "once the run is over, wait for the next plant instead of exiting");
+  controller->add_flag("--lockstep", controller_options.lockstep,
+                       "the plant runs in lockstep: wait up to 2 s for an estimate before failing safe (not timeouts.estimate)");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);

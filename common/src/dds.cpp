@@ -361,7 +361,7 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
                                             const QosOptions& options) const {
   fdds::DataReaderQos qos = subscriber_->get_default_datareader_qos();
   qos.history().kind = history == ReaderHistory::latest ? fdds::KEEP_LAST_HISTORY_QOS : fdds::KEEP_ALL_HISTORY_QOS;
-  qos.history().depth = 1;
+  qos.history().depth = history == ReaderHistory::latest ? options.depth : 1;
   if (history != ReaderHistory::latest && qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
   QosOptions durable = options;
   durable.durable = history == ReaderHistory::record;

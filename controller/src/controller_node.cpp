@@ -259,7 +259,9 @@ class ControllerNode {
   // and the plant's command timeout turns the motors off.
   // True once the run is over (and the node is to exit).
   bool watch_silence() {
-    return watch_input_silence(node_.lifecycle, node_.peers, last_estimate_wall_, config_.estimate_timeout, "estimate", "stopped commanding",
+    return watch_input_silence(node_.lifecycle, node_.peers, last_estimate_wall_,
+                               options_.lockstep ? std::max(config_.estimate_timeout, topics::kLockstepPatience) : config_.estimate_timeout,
+                               "estimate", "stopped commanding",
                                options_.stay);
   }
 

@@ -152,7 +152,9 @@ class EstimatorNode {
   // (the controller then stops commanding and the plant turns the motors off).
   // True once the run is over (and the node is to exit).
   bool watch_silence() {
-    return watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_, config_.estimate_timeout, "measurement", "no estimates",
+    return watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_,
+                               options_.lockstep ? std::max(config_.estimate_timeout, topics::kLockstepPatience) : config_.estimate_timeout,
+                               "measurement", "no estimates",
                                options_.stay);
   }
 

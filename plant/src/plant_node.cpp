@@ -23,6 +23,13 @@ std::string join(const std::vector<std::string>& names) {
 // Samples without a primary command after which a hot standby's commands are taken (100 ms:
 // a takeover then fits in the 200 ms failsafe window).
 constexpr std::uint32_t kStandbyHandover = 2;
+
+// The command reader keeps the latest command of each controller (a primary and a hot standby).
+QosOptions one_per_controller() {
+  QosOptions o;
+  o.depth = 2;
+  return o;
+}
 // A command this far outside [u_min, u_max] (%) is a fault, not rounding: refused, not saturated.
 constexpr double kBoundTolerance = 1e-6;
 // Clipping by less than this (%) is rounding, not worth counting.
@@ -43,7 +50,7 @@ class PlantNode {
         node_(config.dds, "plant"),
         measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
         truth_writer_(node_.dds.writer<msg::PlantTruth>()),
-        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
+        command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest, one_per_controller())),
         arm_reader_(node_.dds.reader<msg::ArmRequest>(ReaderHistory::all)),
         arm_reply_writer_(node_.dds.writer<msg::ArmReply>()) {
     command_reader_.notify(waiter_);
@@ -123,8 +130,8 @@ class PlantNode {
   // (s), or -1 if it did not come.
   double await_command() {
     const double slot_end = !options_.lockstep ? start_wall_ + (k_ + 1) * config_.mpc.Ts
-                            : armed_           ? published_at_ + config_.command_timeout
-                                               : published_at_;
+                            : armed_ ? published_at_ + std::max(config_.command_timeout, topics::kLockstepPatience)
+                                     : published_at_;
     in_force_at_start_ = command_;
     commanded_this_sample_ = false;
     double latency = -1;

@@ -49,6 +49,10 @@ struct QosOptions {
   double heartbeat_lease = 0;
   bool durable = false;  // loop topics: TRANSIENT_LOCAL (set for writers and recording readers)
   bool accept_volatile = false;  // readers of durable topics: VOLATILE, so volatile writers match
+  // ReaderHistory::latest: how many samples it keeps. A topic is keyless, so one per writer it
+  // must not miss: the plant's command reader keeps a primary's and a hot standby's, since with
+  // one a standby's command for k overwrote the primary's and the lockstep plant waited for it.
+  int depth = 1;
 };
 
 // The heartbeat of this process's node (NodeLifecycle registers its heli/node_state writer).

@@ -118,5 +118,10 @@ constexpr int kLoopWriterDepth = 8192;
 constexpr double kHeartbeatLease = 0.75;  // s, of heli/node_state writers: 7 beats missed (a node
                                           // starved on a loaded machine) before it counts as frozen
 constexpr double kHeartbeatPeriod = 0.1;  // s, between two assertions by a node's main loop
+// s of wall time a lockstep loop waits for its input (a command, an estimate, a measurement)
+// before it counts as missing, in place of the timeouts: in lockstep a late input is a busy
+// machine (a node starved for 0.2-0.4 s, two tunes at once), and flying on without it would make
+// the flight no longer the exact lockstep one. A dead or frozen peer is the launcher's to find.
+constexpr double kLockstepPatience = 2.0;
 
 }  // namespace heli::topics

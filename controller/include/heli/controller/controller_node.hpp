@@ -12,6 +12,7 @@ struct ControllerNodeOptions {
                          // following the primary's u(k-1), so that its takeover is bumpless
   double startup_timeout = 30;      // s
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
+  bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
 };
 
 int run_controller_node(const Config& config, const ControllerNodeOptions& options);
