@@ -17,7 +17,9 @@ grep -q "peers not ready.*not ready: estimator (never seen), controller (never s
 
 fastdds discovery -i 0 -l 127.0.0.1 -p 11811 > server.log 2>&1 &
 server=$!
-trap 'kill $server 2>/dev/null || true' EXIT
+# `fastdds discovery` is a wrapper that runs the server as its child: stop both, or the server
+# outlives the test (and a later run of it would find a server where it expects none).
+trap 'pkill -P $server 2>/dev/null; kill $server 2>/dev/null || true' EXIT
 sleep 1
 timeout 120 "$heli" sim --config config.yaml --record run > sim.log 2>&1 || { echo "FAIL: heli sim exit $?"; tail -30 sim.log; exit 1; }
 rows=$(($(wc -l < run/plant_truth.csv) - 1))
