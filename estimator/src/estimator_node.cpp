@@ -153,7 +153,7 @@ class EstimatorNode {
   // True once the run is over (and the node is to exit).
   bool watch_silence() {
     return watch_input_silence(node_.lifecycle, node_.peers, last_measurement_wall_,
-                               options_.lockstep ? std::max(config_.estimate_timeout, topics::kLockstepPatience) : config_.estimate_timeout,
+                               input_timeout(config_.estimate_timeout, options_.lockstep),
                                "measurement", "no estimates",
                                options_.stay);
   }

@@ -130,7 +130,7 @@ class PlantNode {
   // (s), or -1 if it did not come.
   double await_command() {
     const double slot_end = !options_.lockstep ? start_wall_ + (k_ + 1) * config_.mpc.Ts
-                            : armed_ ? published_at_ + std::max(config_.command_timeout, topics::kLockstepPatience)
+                            : armed_ ? published_at_ + input_timeout(config_.command_timeout, true)
                                      : published_at_;
     in_force_at_start_ = command_;
     commanded_this_sample_ = false;

@@ -107,6 +107,10 @@ class MatchedReaders : public fdds::DataWriterListener {
     std::lock_guard<std::mutex> lock(mutex_);
     return participants_.count(participant) > 0;
   }
+  int count() const {
+    std::lock_guard<std::mutex> lock(mutex_);
+    return int(participants_.size());
+  }
 
  private:
   mutable std::mutex mutex_;
@@ -143,11 +147,10 @@ class Writer {
   void assert_liveliness() { writer_->assert_liveliness(); }
   // Identifies this writer in a reader's SampleInfo::publication_handle.
   fdds::InstanceHandle_t handle() const { return writer_->get_instance_handle(); }
-  int matched() const {
-    fdds::PublicationMatchedStatus s;
-    writer_->get_publication_matched_status(s);
-    return s.current_count;
-  }
+  // Counted by the listener: reading the status here would reset its count change, and a
+  // listener called in between saw no change and missed that reader (a loaded plant waited 30 s
+  // for "the estimator's" reader among 3 matched).
+  int matched() const { return matched_readers_->count(); }
   // True if this writer has matched a reader of that participant.
   bool reaches(const eprosima::fastrtps::rtps::GuidPrefix_t& participant) const {
     return matched_readers_->includes(participant);

@@ -99,6 +99,12 @@ class PeerStates {
   std::map<std::string, eprosima::fastrtps::rtps::GuidPrefix_t> participants_;
 };
 
+// How long a loop node waits for its input before it counts as missing: `timeout`, or in
+// lockstep at least topics::kLockstepPatience.
+inline double input_timeout(double timeout, bool lockstep) {
+  return lockstep ? std::max(timeout, topics::kLockstepPatience) : timeout;
+}
+
 // Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
 // passes; false on stop or timeout.
 template <class Predicate>
