@@ -99,6 +99,7 @@ class MatchedReaders : public fdds::DataWriterListener {
   void on_publication_matched(fdds::DataWriter*, const fdds::PublicationMatchedStatus& status) override {
     const auto participant = eprosima::fastrtps::rtps::iHandle2GUID(status.last_subscription_handle).guidPrefix;
     std::lock_guard<std::mutex> lock(mutex_);
+    count_ = status.current_count;
     if (status.current_count_change > 0) participants_.insert(participant);
     auto found = participants_.find(participant);
     if (status.current_count_change < 0 && found != participants_.end()) participants_.erase(found);
@@ -109,12 +110,13 @@ class MatchedReaders : public fdds::DataWriterListener {
   }
   int count() const {
     std::lock_guard<std::mutex> lock(mutex_);
-    return int(participants_.size());
+    return count_;
   }
 
  private:
   mutable std::mutex mutex_;
   std::multiset<eprosima::fastrtps::rtps::GuidPrefix_t> participants_;  // one entry per matched reader
+  int count_ = 0;  // matched readers, as the last callback's status says
 };
 
 template <class T>
