@@ -513,16 +513,12 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   if (host_loop) {
     // --stay: the launcher ends every node itself, once the recording is complete.
     // In lockstep their inputs are late on a busy machine, not lost (topics::kLockstepPatience).
-    const std::vector<std::string> loop = !on_board && options.lockstep ? std::vector<std::string>{"--stay", "--lockstep"}
-                                                                         : std::vector<std::string>{"--stay"};
-    const auto plus = [&](std::vector<std::string> head) {
-      head.insert(head.end(), loop.begin(), loop.end());
-      return head;
-    };
+    std::vector<std::string> loop = {"--stay"};
+    if (!on_board && options.lockstep) loop.push_back("--lockstep");
     children.push_back({"estimator", with({"estimator"}, loop), 11});
-    children.push_back({"controller", with({"controller"}, plus({"--wait-setpoints"})), 12});
+    children.push_back({"controller", with({"controller", "--wait-setpoints"}, loop), 12});
     if (options.standby)
-      children.push_back({"standby", with({"controller"}, plus({"--wait-setpoints", "--standby"})), sim_exit::standby_failed});
+      children.push_back({"standby", with({"controller", "--wait-setpoints", "--standby"}, loop), sim_exit::standby_failed});
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
   children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet", "--log-time", options.log_time}), 14});
