@@ -129,6 +129,22 @@ TEST(Supervision, ABoardFailsafeEndsTheRunWithTheFailsafeCode) {
   EXPECT_EQ(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
 }
 
+// A board-sim paused for 0.3 s (a stalled host) is not a silent controller: the gateway times the
+// controller from the measurements it has to answer, and the board-sim restarts its clock instead
+// of racing through ticks that read no frame. The flight goes on with no failsafe sample.
+TEST(Supervision, APausedBoardSimIsNeitherAFailsafeNorASilentController) {
+  const std::string dir = test::make_test_dir("pause-board");
+  Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 150), "--scenario", scenario_file(dir, 6),
+               "--record", dir + "/run", "--fault", "board:stop@2", "--fault", "board:cont@2.3"},
+              dir, "sim");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+  EXPECT_NE(sim.err().find("behind real time: clock restarted from now"), std::string::npos) << sim.err();
+  EXPECT_EQ(sim.err().find("disarming the board"), std::string::npos) << sim.err();
+  EXPECT_NE(sim.out().find("failsafe samples 0"), std::string::npos) << sim.out();
+  for (double state : CsvTable::read(dir + "/run/link_status.csv").column("board_state")) EXPECT_NE(state, 3.0);
+}
+
 // A restart is not a failure of the node: the launcher waits for the new process's heartbeat. A
 // node killed by an earlier fault is started again too.
 TEST(Supervision, ARestartedControllerIsNotNamedAsFailed) {

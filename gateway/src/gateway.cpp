@@ -79,8 +79,9 @@ class Gateway {
         send_simple(proto::MsgId::heartbeat);
         last_heartbeat = now;
       }
-      if (host && armed_ && now - last_command_wall_ > config_.command_timeout) {
-        node_.log->warn("no command from the controller for {} ms: disarming the board", int((now - last_command_wall_) * 1000));
+      if (host && armed_ && unanswered_k_ >= 0 && now - unanswered_since_ > config_.command_timeout) {
+        node_.log->warn("no command from the controller for measurement k={} in {} ms: disarming the board", unanswered_k_,
+                        int((now - unanswered_since_) * 1000));
         send_simple(proto::MsgId::disarm);
         armed_ = false;
         node_.lifecycle.set(NodeStateValue::failsafe, "controller silent: board disarmed");
@@ -125,7 +126,7 @@ class Gateway {
     send(m);
     armed_ = true;
     if (epoch_ == 0) epoch_ = new_epoch();
-    last_command_wall_ = wall_seconds();
+    unanswered_k_ = -1;
     const bool host = options_.mode == proto::Mode::host_control;
     node_.lifecycle.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " +
                                                      options_.port + ", epoch " + std::to_string(epoch_));
@@ -226,6 +227,7 @@ class Gateway {
         out.vm_pitch(m.measurement.vm_pitch);
         out.vm_yaw(m.measurement.vm_yaw);
         measurement_writer_.write(out);
+        await_command(long(out.k()));
         if (publish_latency_.size() < publish_latency_.capacity()) publish_latency_.push_back(wall_seconds() - read_at_);
         return;
       }
@@ -285,13 +287,32 @@ class Gateway {
         continue;
       }
       if (!arbiter_.takes(c.controller(), std::uint32_t(std::max(0L, last_k_ - armed_at_k_)))) continue;
-      last_command_wall_ = wall_seconds();
+      answered(long(c.k()));
       if (!armed_) continue;
       proto::Message m;
       m.id = proto::MsgId::motor_command;
       m.motor_command = board_command(c);
       send(m);
     }
+  }
+
+  // The controller is silent when a measurement has gone without its command for the command
+  // timeout, timed from that measurement: a board (or machine) that paused its measurements
+  // leaves the controller nothing to answer, and the board's own link timeout covers the link.
+  void await_command(long k) {
+    last_published_k_ = k;
+    last_published_wall_ = wall_seconds();
+    if (unanswered_k_ < 0) {
+      unanswered_k_ = k;
+      unanswered_since_ = last_published_wall_;
+    }
+  }
+
+  // A command for k answers every measurement up to k; a later one already published waits on.
+  void answered(long k) {
+    if (unanswered_k_ < 0 || k < unanswered_k_) return;
+    unanswered_k_ = last_published_k_ > k ? last_published_k_ : -1;
+    unanswered_since_ = last_published_wall_;
   }
 
   // The command in the board's sample numbering, with as much of its plan as a frame carries
@@ -378,7 +399,8 @@ class Gateway {
   std::uint32_t foreign_commands_ = 0;
   CommandArbiter arbiter_{2};  // a hot standby's commands go to the board after 2 board samples without the primary's
   long armed_at_k_ = -1, last_k_ = 0;
-  double last_command_wall_ = 0;
+  long last_published_k_ = -1, unanswered_k_ = -1;  // run numbering; -1: none
+  double last_published_wall_ = 0, unanswered_since_ = 0;
   SetpointSchedule schedule_;
   long setpoint_sent_for_k_ = -1;
   double read_at_ = 0;

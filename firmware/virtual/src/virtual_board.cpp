@@ -244,7 +244,16 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
     board.advance(Ts);
     const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(tick));
     next += period;
-    if (std::chrono::steady_clock::now() > next + period) board.count_overrun();
+    // Like the real-time plant, a board-sim that fell more than a tick behind (frozen, or a
+    // stalled host) restarts its clock: racing through the missed ticks would read no frame in
+    // them and fail safe on a link that was never silent. The MCU itself is never stalled.
+    const auto now = std::chrono::steady_clock::now();
+    if (now > next + period) {
+      board.count_overrun();
+      log->warn("t = {:.2f} s: {:.0f} ms behind real time: clock restarted from now", t,
+                std::chrono::duration<double, std::milli>(now - next).count());
+      next = now;
+    }
     std::this_thread::sleep_until(next);
   }
   pty.close_it();
