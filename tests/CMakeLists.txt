@@ -137,10 +137,10 @@ target_include_directories(cyclone_peer PRIVATE ${HELI_CYCLONE_GEN})
 target_link_libraries(cyclone_peer PRIVATE CycloneDDS::ddsc)
 add_test(NAME cyclone_interop
          COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/run_cyclone_check.sh $<TARGET_FILE:heli>
-                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/heli 131)
+                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/heli 90)
 add_test(NAME cyclone_interop_ros2_names
          COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/cyclone/run_cyclone_check.sh $<TARGET_FILE:heli>
-                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/ros2 132 ros2)
+                 $<TARGET_FILE:cyclone_peer> ${CMAKE_CURRENT_BINARY_DIR}/cyclone_work/ros2 91 ros2)
 set_tests_properties(cyclone_interop cyclone_interop_ros2_names PROPERTIES TIMEOUT 120)
 
 # heli report on sim and monitor folders: panels, hand-sent set-points, plain titles.

@@ -7,7 +7,7 @@ set -eu
 heli=$1
 work=$2
 rm -rf "$work" && mkdir -p "$work" && cd "$work"
-printf "dds: {domain: 120, discovery_server: '127.0.0.1:11811'}\n" > config.yaml
+printf "dds: {domain: 89, discovery_server: '127.0.0.1:11811'}\n" > config.yaml
 
 if timeout 120 "$heli" sim --config config.yaml --record run-alone > alone.log 2>&1; then
   echo "FAIL: the run flew without a discovery server"; exit 1

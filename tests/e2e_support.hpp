@@ -15,7 +15,7 @@ namespace heli::test {
 
 // A config file that puts a test on a DDS domain of its own (tests run in parallel).
 inline std::string domain_config(const std::string& dir, int domain, const std::string& extra = "") {
-  return write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(domain) + "}\n" + extra);
+  return write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(claim_domain(domain)) + "}\n" + extra);
 }
 
 // The value of `column` at the last row with stamp <= t.

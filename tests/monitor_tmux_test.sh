@@ -7,7 +7,7 @@ set -euo pipefail
 heli="$1"
 dir=$(mktemp -d /tmp/heli-tmux-XXXX)
 session="heli-monitor-$$"
-printf 'dds: {domain: 81}\n' > "$dir/config.yaml"
+printf 'dds: {domain: 88}\n' > "$dir/config.yaml"
 printf 'duration: 15\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.1, psi: 0}\n' > "$dir/scenario.yaml"
 "$heli" sim --realtime --config "$dir/config.yaml" --scenario "$dir/scenario.yaml" --record "$dir/run" > "$dir/sim.log" 2>&1 &
 sim=$!

@@ -1,19 +1,39 @@
 // Runs the real `heli` executable as child processes for the end-to-end tests.
 #pragma once
 
+#include <fcntl.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <set>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <thread>
 #include <vector>
 
 namespace heli::test {
+
+// Tests run in parallel, each on a DDS domain of its own. A test process that claims a domain
+// another running test holds fails at once, naming it, instead of cross-talking with it (a lock
+// on a file under /tmp, held until the process exits; isolated.sh's network namespaces would
+// hide the clash as root and not for a user).
+inline int claim_domain(int domain) {
+  static std::set<int> held;
+  if (held.count(domain) > 0) return domain;
+  const std::string path = "/tmp/heli-test-domain-" + std::to_string(domain) + ".lock";
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CREAT | O_CLOEXEC, 0644);
+  if (fd < 0 || ::flock(fd, LOCK_EX | LOCK_NB) != 0)
+    throw std::runtime_error("DDS domain " + std::to_string(domain) + " is held by another test running now (" + path +
+                             "): give each test a domain of its own");
+  held.insert(domain);
+  return domain;
+}
 
 class Process {
  public:

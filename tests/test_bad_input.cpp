@@ -285,7 +285,7 @@ TEST(BadInput, EveryCaseExitsWithItsCodeAndNamesTheCulpritBeforeAnyNodeStarts) {
   const std::string dir = test::make_test_dir("bad-input");
   for (const auto& [name, text] : files()) test::write_file(dir + "/" + name, text);
   ParticipantWatch watch;
-  Participant watcher(on_domain(kCaseDomain), "bad_input_watch", &watch);
+  Participant watcher(on_domain(test::claim_domain(kCaseDomain)), "bad_input_watch", &watch);
   const std::vector<Case> table = cases();
   ASSERT_GE(table.size(), 60u);
   int index = 0;
@@ -319,7 +319,7 @@ TEST(BadInput, TheWatcherSeesANodeThatStartsAndValidInputPasses) {
   const std::string dir = test::make_test_dir("bad-input-control");
   for (const auto& [name, text] : files()) test::write_file(dir + "/" + name, text);
   ParticipantWatch watch;
-  Participant watcher(on_domain(kControlDomain), "bad_input_watch", &watch);
+  Participant watcher(on_domain(test::claim_domain(kControlDomain)), "bad_input_watch", &watch);
   Process qp({"qp", dir + "/good.qp"}, dir, "qp");
   ASSERT_TRUE(qp.wait(10));
   EXPECT_EQ(qp.exit_code(), 0) << qp.err();
@@ -340,7 +340,7 @@ TEST(BadInput, TheWatcherSeesANodeThatStartsAndValidInputPasses) {
 
 // Counts the controller's answers, from before the set-points are sent (they are volatile).
 struct Answers {
-  explicit Answers(int domain) : dds(on_domain(domain), "ack_watch"), reader(dds.reader<msg::SetpointAck>(ReaderHistory::all)) {}
+  explicit Answers(int domain) : dds(on_domain(test::claim_domain(domain)), "ack_watch"), reader(dds.reader<msg::SetpointAck>(ReaderHistory::all)) {}
   int accepted(double timeout_s, int want) {
     wait_until(
         [&] {
@@ -403,7 +403,7 @@ TEST(BadInput, HeliSetpointReportsTheOnboardGatewaysAnswer) {
   const std::string dir = test::make_test_dir("setpoint-onboard");
   const std::string domain = std::to_string(kOnboardDomain), link = dir + "/board.pty";
   const std::string narrow = test::write_file(dir + "/narrow.yaml", "setpoints: {theta_max: 0.4}\n");
-  Participant dds(on_domain(kOnboardDomain), "measurement_watch");  // the gateway arms once it has a reader
+  Participant dds(on_domain(test::claim_domain(kOnboardDomain)), "measurement_watch");  // the gateway arms once it has a reader
   Reader<msg::Measurement> measurements = dds.reader<msg::Measurement>(ReaderHistory::latest);
   Process board({"board-sim", "--config", narrow, "--domain", domain, "--link", link}, dir, "board");
   Process gateway({"gateway", "--config", narrow, "--domain", domain, "--port", link, "--mode", "onboard", "--wait-for", ""},

@@ -34,7 +34,8 @@ class HandBoard {
       dup2(pipe_fds[0], STDIN_FILENO);
       close(pipe_fds[1]);
       if (!freopen(out_.c_str(), "w", stdout) || !freopen(err_.c_str(), "w", stderr)) _exit(126);
-      execl(HELI_EXECUTABLE, HELI_EXECUTABLE, "board-sim", "--hand", "--link", link_.c_str(), (char*)nullptr);
+      // Off domain 0, where a user may be flying: the board-sim joins it only for its heartbeat.
+      execl(HELI_EXECUTABLE, HELI_EXECUTABLE, "board-sim", "--hand", "--domain", "172", "--link", link_.c_str(), (char*)nullptr);
       _exit(127);
     }
     close(pipe_fds[0]);

@@ -148,7 +148,9 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   // it (+Ts): the zero shows at most 200 ms + 2 Ts after the last command's stamp.
   EXPECT_LE(off_at - last_command, 0.2 + 2 * 0.05 + 1e-6) << board.err();
   for (std::size_t i = 0; i < stamp.size(); ++i)
-    if (stamp[i] >= off_at) EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
+    if (stamp[i] >= off_at) {
+      EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
+    }
   expect_decisions_certified(dir + "/run", config);
 }
 

@@ -36,7 +36,7 @@ const std::string& keys() {
 }
 
 DdsSettings secured(int domain, const std::string& dir = keys()) {
-  DdsSettings s = on_domain(domain);
+  DdsSettings s = on_domain(test::claim_domain(domain));
   s.security_dir = dir;
   return s;
 }
@@ -74,8 +74,8 @@ TEST(Security, KeysInitMakesValidFilesForEveryNodeAndRefusesAFolderInUse) {
 
 TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
   const std::string dir = test::make_test_dir("secured-run");
-  const std::string plain = test::domain_config(dir, 121);
-  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 121, security: {dir: " + keys() + "}}\n");
+  const std::string plain = test::domain_config(dir, 135);
+  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 135, security: {dir: " + keys() + "}}\n");
   const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
   // SCHED_FIFO loop nodes, as on a rig: the secured flight is not what this test measures, and
   // beside other tests a starved node would fail safe (rightly) and fail it.
@@ -84,7 +84,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
 
   {
     DiscoveryCounter outsider_discovery;
-    Participant outsider(on_domain(121), "outsider", &outsider_discovery);
+    Participant outsider(on_domain(135), "outsider", &outsider_discovery);
     Reader<msg::PlantTruth> outside = outsider.reader<msg::PlantTruth>(ReaderHistory::all);
     EXPECT_EQ(truth_samples_within(outside, 4.0), 0) << "a participant without keys read plant_truth";
     EXPECT_EQ(outsider_discovery.writers.load(), 0) << "a participant without keys discovered heli's writers";
@@ -92,7 +92,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
     // and a join that stalled is started over by a fresh participant, as `heli setpoint` does.
     int inside_samples = 0;
     for (int attempt = 0; attempt < 2 && inside_samples == 0; ++attempt) {
-      Participant insider(secured(121), "echo");
+      Participant insider(secured(135), "echo");
       Reader<msg::PlantTruth> inside = insider.reader<msg::PlantTruth>(ReaderHistory::all);
       inside_samples = truth_samples_within(inside, 15.0, true);
     }
@@ -149,7 +149,7 @@ TEST(Security, ASecuredNodeNotReadyAfterItsPatienceJoinsAgainAndStillFlies) {
 }
 
 TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {
-  Participant estimator(secured(122), "estimator");
+  Participant estimator(secured(136), "estimator");
   EXPECT_NO_THROW(estimator.writer<msg::StateEstimate>());
   try {
     estimator.writer<msg::ActuatorCommand>();
@@ -157,9 +157,9 @@ TEST(Security, AnIdentityWithoutPublishPermissionOnCommandsIsRefused) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("heli/actuator_command"), std::string::npos) << e.what();
   }
-  Participant controller(secured(122), "controller");
+  Participant controller(secured(136), "controller");
   EXPECT_NO_THROW(controller.writer<msg::ActuatorCommand>());
-  Participant operator_tool(secured(122), "setpoint");
+  Participant operator_tool(secured(136), "setpoint");
   EXPECT_NO_THROW(operator_tool.writer<msg::SetPoint>());
   EXPECT_THROW(controller.writer<msg::SetPoint>(), std::runtime_error);  // set-points: the operator only
 }
@@ -169,7 +169,7 @@ std::string refused(const std::string& name, const std::function<void(const std:
   const std::string dir = test::make_test_dir("spoiled-" + name);
   fs::copy(keys(), dir + "/keys", fs::copy_options::recursive | fs::copy_options::copy_symlinks);
   spoil(dir + "/keys");
-  const std::string config = test::write_file(dir + "/c.yaml", "dds: {domain: 123, security: {dir: " + dir + "/keys}}\n");
+  const std::string config = test::write_file(dir + "/c.yaml", "dds: {domain: 137, security: {dir: " + dir + "/keys}}\n");
   Process topics({"topics", "--config", config, "--wait", "1"}, dir, "topics");
   EXPECT_TRUE(topics.wait(30));
   EXPECT_EQ(topics.exit_code(), 2) << name << ": " << topics.err();

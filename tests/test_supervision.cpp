@@ -134,7 +134,7 @@ TEST(Supervision, ABoardFailsafeEndsTheRunWithTheFailsafeCode) {
 // of racing through ticks that read no frame. The flight goes on with no failsafe sample.
 TEST(Supervision, APausedBoardSimIsNeitherAFailsafeNorASilentController) {
   const std::string dir = test::make_test_dir("pause-board");
-  Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 150), "--scenario", scenario_file(dir, 6),
+  Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 152), "--scenario", scenario_file(dir, 6),
                "--record", dir + "/run", "--fault", "board:stop@2", "--fault", "board:cont@2.3"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(60));
@@ -202,7 +202,7 @@ TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {
 // The hot standby is a node of the run like the others: frozen, it is named with its own code.
 TEST(Supervision, AFrozenStandbyIsNamedWithItsCode) {
   const std::string dir = test::make_test_dir("frozen-standby");
-  Process sim({"sim", "--realtime", "--standby", "--config", domain_config(dir, 114), "--scenario", scenario_file(dir, 6),
+  Process sim({"sim", "--realtime", "--standby", "--config", domain_config(dir, 115), "--scenario", scenario_file(dir, 6),
                "--record", dir + "/run", "--fault", "standby:stop@2"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(60));

@@ -50,8 +50,8 @@ double integrated_squared_error(const CsvTable& truth) {
 }
 
 TEST(Tuning, PreviewMovesTheRigBeforeEachStepAndLowersTheTrackingErrorOnTheBulletPlant) {
-  const std::string held = fly(test::make_test_dir("preview-held"), 121, "");
-  const std::string ahead = fly(test::make_test_dir("preview-ahead"), 122, "mpc: {preview: true}\n");
+  const std::string held = fly(test::make_test_dir("preview-held"), 142, "");
+  const std::string ahead = fly(test::make_test_dir("preview-ahead"), 143, "mpc: {preview: true}\n");
   const CsvTable truth_held = CsvTable::read(held + "/plant_truth.csv"), truth_ahead = CsvTable::read(ahead + "/plant_truth.csv");
   const double ise_held = integrated_squared_error(truth_held), ise_ahead = integrated_squared_error(truth_ahead);
   EXPECT_LT(ise_ahead, 0.8 * ise_held) << "ISE with preview " << ise_ahead << ", without " << ise_held;
@@ -67,7 +67,7 @@ TEST(Tuning, PreviewMovesTheRigBeforeEachStepAndLowersTheTrackingErrorOnTheBulle
 TEST(Tuning, ThePrefilterMeetsThePapersSpecificationWithUnder2PercentOvershoot) {
   const std::string dir = test::make_test_dir("prefilter");
   std::string out;
-  const std::string run = fly(dir, 123, "prefilter: {rise_time: [3.2, 0], damping: [1.3, 1]}\n", &out);
+  const std::string run = fly(dir, 144, "prefilter: {rise_time: [3.2, 0], damping: [1.3, 1]}\n", &out);
   // The step table: rise and overshoot of every step, against the raw set-point steps.
   for (const Step& s : kSteps) {
     char head[64];
@@ -122,13 +122,15 @@ std::vector<std::map<std::string, std::string>> read_tune_csv(const std::string&
 
 TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
   const std::string dir = test::make_test_dir("tune");
-  Process tune({"tune", "--config", domain_config(dir, 124), "--grid", "R=0.5,1,2", "--grid", "rise_time=0,2.5:0,3.2:0",
+  Process tune({"tune", "--config", domain_config(dir, 160), "--grid", "R=0.5,1,2", "--grid", "rise_time=0,2.5:0,3.2:0",
                 "--spec", "rise<=4,overshoot<=5", "--sort", "overshoot", "--jobs", "64", "--out", dir + "/tune"},
                dir, "tune");
   ASSERT_TRUE(tune.wait(300));
   ASSERT_EQ(tune.exit_code(), 0) << tune.err();
   const int cpus = int(std::max(1u, std::thread::hardware_concurrency()));
-  if (cpus < 64) EXPECT_NE(tune.err().find("--jobs 64 capped at " + std::to_string(cpus)), std::string::npos) << tune.err();
+  if (cpus < 64) {
+    EXPECT_NE(tune.err().find("--jobs 64 capped at " + std::to_string(cpus)), std::string::npos) << tune.err();
+  }
   const auto rows = read_tune_csv(dir + "/tune/tune.csv");
   ASSERT_EQ(rows.size(), 9u);
   const char* R[] = {"0.5", "1", "2"};
@@ -136,7 +138,7 @@ TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
   for (int i = 0; i < 9; ++i) {
     const std::string extra = std::string("mpc: {R: [") + R[i / 3] + ", " + R[i / 3] + "]}\nprefilter: {rise_time: [" + rise[i % 3] + ", 0]}\n";
     SCOPED_TRACE(extra);
-    const std::string run = fly(test::make_test_dir("tune-single-" + std::to_string(i)), 125, extra);
+    const std::string run = fly(test::make_test_dir("tune-single-" + std::to_string(i)), 170, extra);
     const CsvTable single = CsvTable::read(run + "/plant_truth.csv");
     char id[8];
     std::snprintf(id, sizeof id, "%03d", i + 1);
@@ -177,7 +179,7 @@ TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
 
 TEST(Tuning, BadSpecsGridsAndFilterParametersAreRefusedBeforeAnythingRuns) {
   const std::string dir = test::make_test_dir("tune-bad");
-  const std::string config = domain_config(dir, 126);
+  const std::string config = domain_config(dir, 171);
   struct Case { std::vector<std::string> args; const char* names; };
   const Case cases[] = {
       {{"--grid", "R=1,2", "--spec", "rize<=4"}, "'rize' is not a metric"},
