@@ -141,6 +141,42 @@ Child* reap(std::vector<Child>& children) {
   return first;
 }
 
+// Where a process's threads wait, from /proc: "main thread S in futex_wait_queue; 9 others: 7 in
+// futex_wait_queue, 2 in do_sys_poll", and the main thread's kernel stack where it is readable
+// (root). Said of a node that ignored SIGTERM, so that a hang at exit can be found afterwards.
+std::string where_threads_wait(pid_t pid) {
+  const std::string proc = "/proc/" + std::to_string(pid) + "/task/";
+  const auto read_first = [](const std::string& path) {
+    std::ifstream in(path);
+    std::string text;
+    std::getline(in, text);
+    return text.empty() ? std::string("?") : text;
+  };
+  std::map<std::string, int> others;
+  std::string main;
+  std::error_code error;
+  for (const auto& task : std::filesystem::directory_iterator(proc, error)) {
+    const std::string tid = task.path().filename().string(), wchan = read_first(task.path().string() + "/wchan");
+    if (tid != std::to_string(pid)) {
+      ++others[wchan];
+      continue;
+    }
+    const std::string stat = read_first(task.path().string() + "/stat");
+    const std::size_t close = stat.rfind(')');
+    main = "main thread " + (close + 2 < stat.size() ? stat.substr(close + 2, 1) : "?") + " in " + wchan;
+  }
+  int count = 0;
+  std::string listed;
+  for (const auto& [wchan, n] : others) {
+    count += n;
+    listed += (listed.empty() ? "" : ", ") + std::to_string(n) + " in " + wchan;
+  }
+  std::string stack;
+  std::ifstream frames(proc + std::to_string(pid) + "/stack");
+  for (std::string line; std::getline(frames, line) && stack.size() < 300;) stack += (stack.empty() ? "" : " < ") + line.substr(line.find(' ') + 1);
+  return main + "; " + std::to_string(count) + " others: " + listed + (stack.empty() ? "" : "; main thread's kernel stack: " + stack);
+}
+
 // SIGTERM (and SIGCONT, so a stopped child gets it) to every named child still running, then
 // waits up to `grace` s before SIGKILL.
 void stop(std::vector<Child>& children, const std::vector<std::string>& names, double grace) {
@@ -165,7 +201,11 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
   for (Child& c : children)
-    if (!c.exited && selected(c)) kill(c.pid, SIGKILL);
+    if (!c.exited && selected(c)) {
+      node_logger("sim")->error("the {} (pid {}) did not exit within {:g} s of SIGTERM: killing it ({})", c.name, c.pid, grace,
+                                where_threads_wait(c.pid));
+      kill(c.pid, SIGKILL);
+    }
   for (Child& c : children)
     if (!c.exited && selected(c)) {
       waitpid(c.pid, &c.status, 0);
