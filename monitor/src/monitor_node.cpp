@@ -7,6 +7,7 @@
 #include <functional>
 #include <map>
 #include <type_traits>
+#include <utility>
 #include <fstream>
 #include <memory>
 #include <sstream>
@@ -98,11 +99,22 @@ std::unordered_multiset<std::string> last_rows(const std::string& path, std::siz
   return {rows.begin(), rows.end()};
 }
 
+// Set-points also come from other vendors' and ROS 2's tools, whose writers are volatile by
+// default: a durable reader alone would not match them, and the recording would miss them.
+template <class T>
+constexpr bool kFromForeignTools = std::is_same_v<T, msg::SetPoint>;
+
+template <class T>
+auto channel_reader(Participant& dds) {
+  if constexpr (kFromForeignTools<T>) return dds.any_durability_reader<T>(ReaderHistory::record);
+  else return dds.reader<T>(ReaderHistory::record);
+}
+
 template <class T>
 class TypedChannel : public Channel {
  public:
   TypedChannel(Participant& dds, const std::string& record_dir, bool append)
-      : reader_(dds.reader<T>(ReaderHistory::record)), append_(append) {
+      : reader_(channel_reader<T>(dds)), append_(append) {
     if (csv_dir_of(record_dir).empty()) return;
     std::string file = topics::Traits<T>::name;
     path_ = record_dir + "/" + file.substr(file.find('/') + 1) + ".csv";
@@ -191,7 +203,7 @@ class TypedChannel : public Channel {
   }
 
  private:
-  mutable Reader<T> reader_;
+  mutable decltype(channel_reader<T>(std::declval<Participant&>())) reader_;
   T sample_;
   bool has_sample_ = false;
   double last_sent_ = 0;

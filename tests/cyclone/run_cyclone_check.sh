@@ -11,7 +11,7 @@ rm -rf "$work" && mkdir -p "$work"
 ros2_names=false
 [ "$naming" = ros2 ] && ros2_names=true
 printf 'dds: {domain: %s, ros2_names: %s}\n' "$domain" "$ros2_names" > "$work/config.yaml"
-printf 'duration: 24\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n' > "$work/scenario.yaml"
+printf 'duration: 30\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n' > "$work/scenario.yaml"
 
 "$heli" sim --realtime --config "$work/config.yaml" --scenario "$work/scenario.yaml" --record "$work/run" \
   > "$work/sim.log" 2>&1 &
@@ -25,8 +25,9 @@ wait $sim_pid; sim_status=$?
 trap - EXIT
 [ $sim_status -eq 0 ] || { echo "FAIL: heli sim exited $sim_status"; tail -30 "$work/sim.log"; exit 1; }
 
-# The set-point the controller took, and the plant at the end (the step is written once the peer matched, at most ~12 s in).
-grep -q "0.1" "$work/run/setpoint.csv" || { echo "FAIL: the Cyclone set-point is not in the recording"; status=1; }
+# The set-point the controller took, and the plant at the end (the step is written once the peer matched: ~12 s in when discovery is slow, leaving 18 s).
+awk -F, '$2 == 0.1 && $3 == -0.1 { found = 1 } END { exit !found }' "$work/run/setpoint.csv" ||
+  { echo "FAIL: the Cyclone set-point is not in the recording:"; cat "$work/run/setpoint.csv"; status=1; }
 last=$(tail -1 "$work/run/plant_truth.csv")
 theta=$(echo "$last" | cut -d, -f3) psi=$(echo "$last" | cut -d, -f4)
 echo "at the end: theta $theta rad, psi $psi rad (set-point 0.1, -0.1)"

@@ -243,6 +243,8 @@ class AnyDurabilityReader {
       if (seen_.insert(info.sample_identity).second) return true;
     return false;
   }
+  // Every writer matches the volatile reader, durable ones the other as well.
+  int matched() const { return open_.matched(); }
 
  private:
   Reader<T> durable_, open_;
