@@ -535,9 +535,12 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const std::string duration = std::to_string(scenario.duration);
   std::string peers = host_loop ? "estimator,controller,setpoints,recorder" : "setpoints,recorder";
   if (host_loop && options.standby) peers += ",standby";
+  // The recorder waits for a writer of each topic, the set-points' too (a secured recorder rejoins
+  // until every handshake it needs is done).
   std::string topics = on_board ? (host_loop ? "measurement,state_estimate,actuator_command,controller_status,link_status"
                                              : "measurement,board_telemetry,link_status")
                                 : "measurement,state_estimate,actuator_command,controller_status,plant_truth";
+  topics += ",setpoint";
   std::vector<Child> children;
   if (!on_board) {
     children.push_back({"plant", with({"plant"}, {options.lockstep ? "--lockstep" : "--realtime", "--duration", duration, "--wait-for", peers}), 10, true});
