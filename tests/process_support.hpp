@@ -1,13 +1,15 @@
 // Runs the real `heli` executable as child processes for the end-to-end tests.
 #pragma once
 
-#include <fcntl.h>
 #include <signal.h>
-#include <sys/file.h>
+#include <sys/socket.h>
+#include <sys/un.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <set>
@@ -20,17 +22,24 @@
 namespace heli::test {
 
 // Tests run in parallel, each on a DDS domain of its own. A test process that claims a domain
-// another running test holds fails at once, naming it, instead of cross-talking with it (a lock
-// on a file under /tmp, held until the process exits; isolated.sh's network namespaces would
-// hide the clash as root and not for a user).
+// another running test holds in the same network namespace fails at once, naming it, instead of
+// cross-talking with it. The claim is an abstract Unix socket: per network namespace, like DDS
+// traffic (isolated.sh gives each test its own as root), and released when the process exits.
 inline int claim_domain(int domain) {
   static std::set<int> held;
   if (held.count(domain) > 0) return domain;
-  const std::string path = "/tmp/heli-test-domain-" + std::to_string(domain) + ".lock";
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CREAT | O_CLOEXEC, 0644);
-  if (fd < 0 || ::flock(fd, LOCK_EX | LOCK_NB) != 0)
-    throw std::runtime_error("DDS domain " + std::to_string(domain) + " is held by another test running now (" + path +
-                             "): give each test a domain of its own");
+  sockaddr_un address{};
+  address.sun_family = AF_UNIX;
+  const std::string name = "heli-test-domain-" + std::to_string(domain);
+  name.copy(address.sun_path + 1, sizeof address.sun_path - 2);  // sun_path[0] = 0: abstract
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw std::runtime_error("cannot claim DDS domain " + std::to_string(domain) + ": socket: " + std::strerror(errno));
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&address), socklen_t(sizeof(sa_family_t) + 1 + name.size())) != 0) {
+    const int error = errno;
+    ::close(fd);
+    throw std::runtime_error("DDS domain " + std::to_string(domain) + " is held by another test running now (" +
+                             std::strerror(error) + "): give each test a domain of its own");
+  }
   held.insert(domain);
   return domain;
 }

@@ -7,6 +7,7 @@
 
 #include <cstdlib>
 
+#include "heli/gateway/command_due.hpp"
 #include "heli/gateway/gateway.hpp"
 #include "process_support.hpp"
 
@@ -76,6 +77,43 @@ TEST(BoardDiagnostics, TheGatewaySaysWhichCounterGrew) {
   EXPECT_EQ(diagnostics_growth({0, 0, 0, 0, 0}, {7, 0, 2, 0, 0}), "+7 encoder errors (illegal quadrature transitions), +2 bytes in dropped");
   EXPECT_EQ(diagnostics_growth({0, 0, 0, 0, 1}, {0, 0, 0, 0, 4}), "+3 samples flown on the plan (their command was missing)");
   EXPECT_EQ(diagnostics_growth({9, 9, 9, 9, 9}, {0, 0, 0, 0, 0}), "") << "a restarted board counts from 0";
+}
+
+// The controller's silence is timed from the oldest measurement it has not answered, so a board
+// that sends nothing is owed nothing, and a controller lagging by samples is timed from the
+// first one it owes, not from the newest.
+TEST(CommandDue, TimesTheOldestMeasurementWithoutItsCommand) {
+  CommandDue due;
+  EXPECT_EQ(due.waited(5.0), 0.0) << "nothing published, nothing owed";
+  EXPECT_EQ(due.oldest(), -1);
+  due.published(0, 0.00);
+  EXPECT_DOUBLE_EQ(due.waited(0.12), 0.12);
+  due.answered(0);
+  EXPECT_EQ(due.waited(10.0), 0.0) << "a paused board owes the controller nothing to answer";
+  due.published(1, 0.05);
+  due.published(2, 0.10);
+  due.published(3, 0.15);
+  due.answered(1);
+  EXPECT_EQ(due.oldest(), 2);
+  EXPECT_DOUBLE_EQ(due.waited(0.30), 0.20) << "timed from measurement 2, not from 3";
+  due.answered(0);  // a late command for an answered sample changes nothing
+  EXPECT_EQ(due.oldest(), 2);
+  due.resumed(1.00);  // the gateway itself stalled until t = 1 s
+  EXPECT_NEAR(due.waited(1.05), 0.05, 1e-12);
+  due.answered(7);  // a command answers every measurement up to its k
+  EXPECT_EQ(due.oldest(), -1);
+  due.published(8, 1.10);
+  due.clear();  // re-armed
+  EXPECT_EQ(due.waited(2.0), 0.0);
+}
+
+TEST(CommandDue, KeepsTheOldestOf256Unanswered) {
+  CommandDue due;
+  for (long k = 0; k < 300; ++k) due.published(k, 0.002 * double(k));
+  EXPECT_EQ(due.oldest(), 300 - 256);
+  due.answered(298);
+  EXPECT_EQ(due.oldest(), 299);
+  EXPECT_DOUBLE_EQ(due.waited(1.0), 1.0 - 0.002 * 299);
 }
 
 }  // namespace

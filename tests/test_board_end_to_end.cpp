@@ -151,6 +151,12 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
     if (stamp[i] >= off_at) {
       EXPECT_EQ(measured.column("vm_pitch")[i], 0.0) << "t " << stamp[i];
     }
+  // The gateway knows it too: it disarmed the board itself (a measurement without its command
+  // for 200 ms), or saw the board fail safe first; either way it stopped forwarding commands.
+  const std::string said = gateway.err();
+  EXPECT_TRUE(said.find("failsafe: controller silent: board disarmed") != std::string::npos ||
+              said.find("failsafe: board in failsafe (fault ") != std::string::npos)
+      << said;
   expect_decisions_certified(dir + "/run", config);
 }
 

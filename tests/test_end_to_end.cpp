@@ -201,7 +201,7 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
 TEST(EndToEnd, ALossyRunCountsTheSamplesWithoutTheirCommand) {
   const std::string dir = test::make_test_dir("lossy-sim");
   const std::string scenario = test::write_file(dir + "/step.yaml", "duration: 8\nsetpoints:\n  - {t: 1, theta: 0.1, psi: 0}\n");
-  Process sim({"sim", "--realtime", "--config", test::write_file(dir + "/config.yaml", "dds: {domain: 48, transport: udp}\nfaults: {drop_percent: 10}\ntimeouts: {command: 0.5, estimate: 0.5}\n"),
+  Process sim({"sim", "--realtime", "--config", test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(test::claim_domain(48)) + ", transport: udp}\nfaults: {drop_percent: 10}\ntimeouts: {command: 0.5, estimate: 0.5}\n"),
                "--scenario", scenario, "--record", dir + "/run"},
               dir, "sim");
   ASSERT_TRUE(sim.wait(120));

@@ -4,9 +4,12 @@
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 
 #include <fstream>
 #include <iterator>
+#include <set>
+#include <sstream>
 
 #include "e2e_support.hpp"
 #include "heli/common/realtime.hpp"
@@ -50,6 +53,37 @@ TEST(Realtime, ApplyingSetsTheSchedulerAffinityAndLocksMemory) {
   for (int c = 0; c < online_cpus(); ++c) CPU_SET(c, &set);
   ASSERT_EQ(sched_setaffinity(0, sizeof set, &set), 0);
   EXPECT_TRUE(apply_realtime({}).applied.empty());  // nothing asked, nothing done
+}
+
+// The nice values of a process's threads (Fast DDS's among them), as one set.
+std::set<int> nice_of(pid_t pid) {
+  std::set<int> values;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task")) {
+    const std::string stat = read_file(task.path().string() + "/stat");
+    std::istringstream fields(stat.substr(stat.rfind(')') + 2));
+    std::string field;
+    for (int i = 3; i <= 19 && fields >> field; ++i) {}  // field 19: nice
+    values.insert(std::stoi(field));
+  }
+  return values;
+}
+
+// A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may; one started
+// with `nice -n 3` (here: the test's own nice, inherited) keeps it.
+TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
+  const std::string dir = test::make_test_dir("nice");
+  const std::string domain = std::to_string(test::claim_domain(173));
+  const auto nice_once_started = [&](const std::string& name) {
+    Process plant({"plant", "--domain", domain}, dir, name);
+    for (int i = 0; i < 500 && plant.err().find("DDS domain") == std::string::npos; ++i)
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    return nice_of(plant.pid());
+  };
+  ASSERT_EQ(getpriority(PRIO_PROCESS, 0), 0);
+  EXPECT_EQ(nice_once_started("default"), std::set<int>{geteuid() == 0 ? -10 : 0}) << "every thread";
+  ASSERT_EQ(setpriority(PRIO_PROCESS, 0, 3), 0);
+  EXPECT_EQ(nice_once_started("given"), std::set<int>{3});
+  if (geteuid() == 0) setpriority(PRIO_PROCESS, 0, 0);
 }
 
 TEST(Realtime, ARealTimeRunOnSchedFifoAndItsLatencyHistogram) {

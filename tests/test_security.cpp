@@ -129,7 +129,7 @@ TEST(Security, WithSecurityOnAnOutsiderCannotDiscoverReadOrSetTheSetpoint) {
 // come late: the plant joins again, and the node built again flies with them.
 TEST(Security, ASecuredNodeNotReadyAfterItsPatienceJoinsAgainAndStillFlies) {
   const std::string dir = test::make_test_dir("secured-rejoin");
-  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: 128, security: {dir: " + keys() + "}}\n");
+  const std::string config = test::write_file(dir + "/secured.yaml", "dds: {domain: " + std::to_string(test::claim_domain(128)) + ", security: {dir: " + keys() + "}}\n");
   Process plant({"plant", "--lockstep", "--duration", "1", "--wait-for", "estimator,controller", "--config", config}, dir,
                 "plant");
   std::this_thread::sleep_for(std::chrono::duration<double>(kSecuredJoinPatience + 1));
@@ -169,7 +169,7 @@ std::string refused(const std::string& name, const std::function<void(const std:
   const std::string dir = test::make_test_dir("spoiled-" + name);
   fs::copy(keys(), dir + "/keys", fs::copy_options::recursive | fs::copy_options::copy_symlinks);
   spoil(dir + "/keys");
-  const std::string config = test::write_file(dir + "/c.yaml", "dds: {domain: 137, security: {dir: " + dir + "/keys}}\n");
+  const std::string config = test::write_file(dir + "/c.yaml", "dds: {domain: " + std::to_string(test::claim_domain(137)) + ", security: {dir: " + dir + "/keys}}\n");
   Process topics({"topics", "--config", config, "--wait", "1"}, dir, "topics");
   EXPECT_TRUE(topics.wait(30));
   EXPECT_EQ(topics.exit_code(), 2) << name << ": " << topics.err();

@@ -64,6 +64,9 @@ struct FrozenCase {
   int domain, exit_code;
 };
 
+// Named in test listings (ctest shows a parameter's value) by its node, not as raw bytes.
+void PrintTo(const FrozenCase& c, std::ostream* out) { *out << c.node << " on domain " << c.domain; }
+
 class FrozenNode : public testing::TestWithParam<FrozenCase> {};
 
 // SIGSTOP through --fault: waitpid cannot see it, the heartbeat does. The launcher names the node

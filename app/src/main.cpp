@@ -62,6 +62,7 @@ heli::Config load(const CommonOptions& o) {
 
 // Before the node's participant exists, so that the threads Fast DDS starts inherit it.
 void schedule_node(const heli::RealtimeSettings& settings, const std::string& node) {
+  heli::favour_node_process();
   const heli::RealtimeOutcome outcome = heli::apply_realtime(settings);
   const auto log = heli::node_logger(node);
   if (!outcome.applied.empty()) log->info("real time: {}", outcome.applied);

@@ -28,6 +28,42 @@ struct SetpointLink {
   Writer<msg::SetPoint> writer;
 };
 
+// Sends the set-point and collects the answer of every controller matched.
+int send_over(SetpointLink& link, double theta, double psi, double at, double timeout, spdlog::logger& log) {
+  Reader<msg::SetpointAck>& answers = link.answers;
+  Writer<msg::SetPoint>& writer = link.writer;
+  const int controllers = answers.matched();  // a hot standby answers too: every one must accept
+  SampleIdentity sent;
+  writer.write(make_setpoint(at, theta, psi, 0, 1), sent);
+  int accepted = 0, refused = 0;
+  msg::SetpointAck a;
+  fdds::SampleInfo info;
+  wait_until(
+      [&] {
+        while (answers.take(a, info)) {
+          if (info.related_sample_identity != sent) continue;  // the answer to another set-point
+          if (a.accepted()) {
+            ++accepted;
+            continue;
+          }
+          ++refused;
+          log.error("the controller refused the set-point (theta {}, psi {}, from t = {} s): {}", theta, psi, at,
+                    a.reason().to_string());
+        }
+        return accepted + refused >= controllers;
+      },
+      // A controller answers when it takes the set-point: at its next estimate or within 20 ms
+      // (a gateway at its next board sample).
+      timeout);
+  if (refused > 0) return 3;
+  if (accepted < controllers) {
+    log.error("{} of {} controllers answered within {:g} s (--timeout)", accepted, controllers, timeout);
+    return 1;
+  }
+  log.info("accepted: theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);
+  return 0;
+}
+
 }  // namespace
 
 int run_scenario_source(const Config& config, const Scenario& scenario) {
@@ -53,53 +89,17 @@ int send_setpoint(const Config& config, double theta, double psi, double at, dou
     log->error("--at {} rejected: must be a finite time >= 0 s", at);
     return 2;
   }
-  // A secured participant sometimes never finished joining a loaded domain (beside other tests:
-  // no match for 30 s); halfway through the timeout a fresh participant starts the join over.
+  // Like a node: a secured join still incomplete at half the timeout starts over (run_joining).
   const bool secured = !config.dds.security_dir.empty();
-  std::unique_ptr<SetpointLink> link;
-  for (int attempt = 0; attempt < (secured ? 2 : 1); ++attempt) {
-    link = std::make_unique<SetpointLink>(config.dds);
-    if (wait_until([&] { return link->answers.matched() > 0; }, secured ? timeout / 2 : timeout)) break;
-    link.reset();
-    if (secured && attempt == 0) log->warn("no controller after {:g} s: joining again, with a fresh participant", timeout / 2);
-  }
-  if (!link) {
-    log->error("no controller is listening on domain {} (waited {:g} s, --timeout{})", config.dds.domain, timeout,
-               secured ? "; a secured join is a handshake with each node" : "");
-    return 1;
-  }
-  Reader<msg::SetpointAck>& answers = link->answers;
-  Writer<msg::SetPoint>& writer = link->writer;
-  const int controllers = answers.matched();  // a hot standby answers too: every one must accept
-  SampleIdentity sent;
-  writer.write(make_setpoint(at, theta, psi, 0, 1), sent);
-  int accepted = 0, refused = 0;
-  msg::SetpointAck a;
-  fdds::SampleInfo info;
-  wait_until(
-      [&] {
-        while (answers.take(a, info)) {
-          if (info.related_sample_identity != sent) continue;  // the answer to another set-point
-          if (a.accepted()) {
-            ++accepted;
-            continue;
-          }
-          ++refused;
-          log->error("the controller refused the set-point (theta {}, psi {}, from t = {} s): {}", theta, psi, at,
-                     a.reason().to_string());
-        }
-        return accepted + refused >= controllers;
-      },
-      // A controller answers when it takes the set-point: at its next estimate or within 20 ms
-      // (a gateway at its next board sample).
-      timeout);
-  if (refused > 0) return 3;
-  if (accepted < controllers) {
-    log->error("{} of {} controllers answered within {:g} s (--timeout)", accepted, controllers, timeout);
-    return 1;
-  }
-  log->info("accepted: theta {} rad, psi {} rad, in force from t = {} s", theta, psi, at);
-  return 0;
+  return run_joining([&] {
+    SetpointLink link(config.dds);
+    if (!wait_to_join([&] { return link.answers.matched() > 0; }, timeout, secured, *log)) {
+      log->error("no controller is listening on domain {} (waited {:g} s, --timeout{})", config.dds.domain, timeout,
+                 secured ? "; a secured join is a handshake with each node" : "");
+      return 1;
+    }
+    return send_over(link, theta, psi, at, timeout, *log);
+  });
 }
 
 }  // namespace heli

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "report.hpp"
 #include "run_report.hpp"
 
@@ -35,7 +36,6 @@ namespace {
 
 using topics::NodeStateValue;
 
-constexpr int kNodeNice = -10;
 // s between two turns of the launcher's loop (each waits 5 ms) that mean it was not running.
 constexpr double kSelfStall = 0.25;
 // A node that ends by itself (the recorder, once it saw the run finished) may have seen the
@@ -155,13 +155,13 @@ std::string where_threads_wait(pid_t pid) {
   std::map<std::string, int> others;
   std::string main;
   std::error_code error;
-  for (const auto& task : std::filesystem::directory_iterator(proc, error)) {
-    const std::string tid = task.path().filename().string(), wchan = read_first(task.path().string() + "/wchan");
+  for (std::filesystem::directory_iterator task(proc, error), end; !error && task != end; task.increment(error)) {
+    const std::string tid = task->path().filename().string(), wchan = read_first(task->path().string() + "/wchan");
     if (tid != std::to_string(pid)) {
       ++others[wchan];
       continue;
     }
-    const std::string stat = read_first(task.path().string() + "/stat");
+    const std::string stat = read_first(task->path().string() + "/stat");
     const std::size_t close = stat.rfind(')');
     main = "main thread " + (close + 2 < stat.size() ? stat.substr(close + 2, 1) : "?") + " in " + wchan;
   }
@@ -392,6 +392,14 @@ class DomainWatch {
 
 const char* action_name(FaultAction a) { return kFaultActions[int(a)]; }
 
+// A restarted recorder keeps what it wrote (--append) and does not wait for the topics' writers:
+// in flight they are there, or gone with a node that a fault killed.
+void restart_recorder_args(std::vector<std::string>& args) {
+  const auto wait = std::find(args.begin(), args.end(), "--wait-for-topics");
+  if (wait != args.end()) args.erase(wait, wait + 2);
+  if (args.back() != "--append") args.push_back("--append");
+}
+
 // Sends a due fault; a restart kills and spawns the node again (the watch forgets the old one).
 void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe, double run_time,
             spdlog::logger& log) {
@@ -418,7 +426,7 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
       watch.forget(c.name);
       c.exited = c.killed_by_fault = false;
       c.stopped_by.clear();
-      if (c.name == "recorder" && c.args.back() != "--append") c.args.push_back("--append");  // keep what it wrote
+      if (c.name == "recorder") restart_recorder_args(c.args);
       c.pid = spawn(exe, c.args);
       log.warn("the {} restarted (pid {})", c.name, c.pid);
       return;

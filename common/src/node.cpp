@@ -2,6 +2,7 @@
 
 #include <spdlog/sinks/stdout_sinks.h>
 
+#include <algorithm>
 #include <atomic>
 #include <csignal>
 #include <random>
@@ -159,15 +160,15 @@ int run_joining(const std::function<int()>& node) {
   }
 }
 
-bool NodeContext::wait_to_join(const std::function<bool()>& ready, double timeout_s) {
+bool wait_to_join(const std::function<bool()>& ready, double timeout_s, bool secured, spdlog::logger& log) {
   const double now = wall_seconds();
   if (g_first_join == 0) g_first_join = now;
-  const double left = g_first_join + timeout_s - now;
-  const bool retry = g_joining && secured && left > kSecuredJoinPatience;
-  if (wait_until(ready, retry ? kSecuredJoinPatience : left)) return true;
+  const double left = g_first_join + timeout_s - now, patience = std::min(kSecuredJoinPatience, timeout_s / 2);
+  const bool retry = g_joining && secured && left > patience;
+  if (wait_until(ready, retry ? patience : left)) return true;
   if (!retry || stop_requested()) return false;
-  log->warn("not ready after {:g} s: joining again, with a fresh participant (Fast DDS 2.9 never retries a secured "
-            "handshake that failed)", kSecuredJoinPatience);
+  log.warn("not ready after {:g} s: joining again, with a fresh participant (Fast DDS 2.9 never retries a secured "
+           "handshake that failed)", patience);
   throw JoinAgain{};
 }
 

@@ -2,6 +2,7 @@
 
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -10,6 +11,12 @@
 #include <sstream>
 
 namespace heli {
+
+void favour_node_process() {
+  errno = 0;
+  const int nice = getpriority(PRIO_PROCESS, 0);
+  if (nice == 0 && errno == 0) setpriority(PRIO_PROCESS, 0, kNodeNice);  // refused without the right: stays 0
+}
 
 int online_cpus() { return int(sysconf(_SC_NPROCESSORS_ONLN)); }
 

@@ -17,12 +17,17 @@
 #include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
 #include "heli/controller/setpoint_intake.hpp"
+#include "heli/gateway/command_due.hpp"
 #include "heli/protocol/link_rate.hpp"
 
 namespace heli {
 namespace {
 
 using topics::NodeStateValue;
+
+// A turn of the gateway's loop takes 2 ms at most when the machine runs it; a longer gap is a
+// stall of the gateway itself (s).
+constexpr double kSelfStall = 0.05;
 
 class Gateway {
  public:
@@ -68,20 +73,22 @@ class Gateway {
       return 1;
     }
     arm();
-    double last_heartbeat = 0, last_link_status = 0;
+    double last_heartbeat = 0, last_link_status = 0, last_turn = wall_seconds();
     while (!stop_requested() && !finished()) {
       service_serial(0.002);
+      if (const double now = wall_seconds(); now - last_turn > kSelfStall) command_due_.resumed(now);
       handle_arm_requests();
       if (host) forward_commands();
       else forward_setpoints();
       const double now = wall_seconds();
+      last_turn = now;
       if (now - last_heartbeat >= 0.05) {
         send_simple(proto::MsgId::heartbeat);
         last_heartbeat = now;
       }
-      if (host && armed_ && unanswered_k_ >= 0 && now - unanswered_since_ > config_.command_timeout) {
-        node_.log->warn("no command from the controller for measurement k={} in {} ms: disarming the board", unanswered_k_,
-                        int((now - unanswered_since_) * 1000));
+      if (host && armed_ && command_due_.waited(now) > config_.command_timeout) {
+        node_.log->warn("no command from the controller for measurement k={} in {} ms: disarming the board",
+                        command_due_.oldest(), int(command_due_.waited(now) * 1000));
         send_simple(proto::MsgId::disarm);
         armed_ = false;
         node_.lifecycle.set(NodeStateValue::failsafe, "controller silent: board disarmed");
@@ -125,11 +132,22 @@ class Gateway {
     m.arm.mode = options_.mode;
     send(m);
     armed_ = true;
+    board_ran_since_arm_ = false;
     if (epoch_ == 0) epoch_ = new_epoch();
-    unanswered_k_ = -1;
+    command_due_.clear();
     const bool host = options_.mode == proto::Mode::host_control;
     node_.lifecycle.set(NodeStateValue::running, std::string(host ? "host control" : "on-board MPC") + " on " +
                                                      options_.port + ", epoch " + std::to_string(epoch_));
+  }
+
+  // A board that failed safe since it was armed (link lost, plan used up) is latched until
+  // disarm and arm: the gateway stops forwarding commands and says so in its own state. Status
+  // frames sent before the board took the arm still show the old state: those are not its news.
+  void follow_board_state(const proto::Status& status) {
+    if (status.state == proto::BoardState::running) board_ran_since_arm_ = true;
+    if (status.state != proto::BoardState::failsafe || !armed_ || !board_ran_since_arm_) return;
+    armed_ = false;
+    node_.lifecycle.set(NodeStateValue::failsafe, std::string("board in failsafe (fault ") + proto::to_string(status.fault) + ")");
   }
 
   // `heli arm` re-arms the board (after a failsafe, or a disarm); `heli disarm` turns its motors off.
@@ -159,7 +177,10 @@ class Gateway {
 
   // Opens the device when it is closed (retrying), then reads and handles what arrived.
   void service_serial(double timeout_s) {
-    if (fd_ < 0 && !reconnect()) return;
+    if (fd_ < 0 && !reconnect()) {
+      std::this_thread::sleep_for(std::chrono::duration<double>(timeout_s));  // not a busy loop while the link is down
+      return;
+    }
     pollfd p{fd_, POLLIN, 0};
     if (poll(&p, 1, int(timeout_s * 1000)) <= 0) return;
     if (p.revents & (POLLHUP | POLLERR | POLLNVAL)) return disconnect("the device hung up");
@@ -227,7 +248,7 @@ class Gateway {
         out.vm_pitch(m.measurement.vm_pitch);
         out.vm_yaw(m.measurement.vm_yaw);
         measurement_writer_.write(out);
-        await_command(long(out.k()));
+        command_due_.published(long(out.k()), wall_seconds());
         if (publish_latency_.size() < publish_latency_.capacity()) publish_latency_.push_back(wall_seconds() - read_at_);
         return;
       }
@@ -256,6 +277,7 @@ class Gateway {
           const auto level = m.status.state == proto::BoardState::failsafe ? spdlog::level::warn : spdlog::level::info;
           node_.log->log(level, "board state {} (fault {})", proto::to_string(m.status.state), proto::to_string(m.status.fault));
         }
+        follow_board_state(m.status);
         board_state_ = m.status.state;
         board_mode_ = m.status.mode;
         board_fault_ = m.status.fault;
@@ -287,32 +309,13 @@ class Gateway {
         continue;
       }
       if (!arbiter_.takes(c.controller(), std::uint32_t(std::max(0L, last_k_ - armed_at_k_)))) continue;
-      answered(long(c.k()));
+      command_due_.answered(long(c.k()));
       if (!armed_) continue;
       proto::Message m;
       m.id = proto::MsgId::motor_command;
       m.motor_command = board_command(c);
       send(m);
     }
-  }
-
-  // The controller is silent when a measurement has gone without its command for the command
-  // timeout, timed from that measurement: a board (or machine) that paused its measurements
-  // leaves the controller nothing to answer, and the board's own link timeout covers the link.
-  void await_command(long k) {
-    last_published_k_ = k;
-    last_published_wall_ = wall_seconds();
-    if (unanswered_k_ < 0) {
-      unanswered_k_ = k;
-      unanswered_since_ = last_published_wall_;
-    }
-  }
-
-  // A command for k answers every measurement up to k; a later one already published waits on.
-  void answered(long k) {
-    if (unanswered_k_ < 0 || k < unanswered_k_) return;
-    unanswered_k_ = last_published_k_ > k ? last_published_k_ : -1;
-    unanswered_since_ = last_published_wall_;
   }
 
   // The command in the board's sample numbering, with as much of its plan as a frame carries
@@ -394,13 +397,12 @@ class Gateway {
   std::uint32_t reported_faults_ = 0;
   proto::Diagnostics diagnostics_{};
   std::uint8_t warned_version_ = 0;
-  bool armed_ = false;
+  bool armed_ = false, board_ran_since_arm_ = false;
   std::uint32_t epoch_ = 0;
   std::uint32_t foreign_commands_ = 0;
   CommandArbiter arbiter_{2};  // a hot standby's commands go to the board after 2 board samples without the primary's
   long armed_at_k_ = -1, last_k_ = 0;
-  long last_published_k_ = -1, unanswered_k_ = -1;  // run numbering; -1: none
-  double last_published_wall_ = 0, unanswered_since_ = 0;
+  CommandDue command_due_;
   SetpointSchedule schedule_;
   long setpoint_sent_for_k_ = -1;
   double read_at_ = 0;

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
-# End-to-end check of `heli bridge` with the real Foxglove client: flies a short real-time
-# simulation on DOMAIN, serves it on PORT, runs check_bridge.mjs (from DIR, where npm installed
-# its dependencies) against it, checks that a second bridge on the same port fails clearly, and
-# stops everything. Exit status: the check's, or 1 if the bridge did not stop cleanly on SIGINT.
+# End-to-end check of `heli bridge` with the real Foxglove client: serves DOMAIN on PORT, checks
+# that a second bridge on the same port fails clearly and which browser origins are admitted,
+# then connects check_bridge.mjs (from DIR, where npm installed its dependencies), flies a short
+# real-time simulation for it, and stops everything. Exit status: the check's, or 1 if the bridge
+# did not stop cleanly on SIGINT.
 #
 #   run_bridge_check.sh HELI DIR PORT DOMAIN
 set -uo pipefail
@@ -21,9 +22,6 @@ trap cleanup EXIT
 
 "$heli" bridge --port "$port" --domain "$domain" > "$work/bridge.log" 2>&1 &
 bridge_pid=$!
-"$heli" sim --realtime --config "$work/config.yaml" --scenario "$work/scenario.yaml" --record "$work/run" \
-  > "$work/sim.log" 2>&1 &
-sim_pid=$!
 
 # Wait until the bridge listens.
 for _ in $(seq 100); do
@@ -56,7 +54,17 @@ origin $((port + 1)) "https://app.foxglove.dev" accept
 origin $((port + 1)) "https://other.example" refuse
 kill -INT $allow_pid; wait $allow_pid
 
-(cd "$dir" && node check_bridge.mjs "ws://127.0.0.1:$port" 3)
+# The client first, then the flight: on a busy machine node takes seconds to start, and a flight
+# started beside the checks above was over before the client subscribed.
+connected() { grep -c "client .* connected" "$work/bridge.log"; }
+before=$(connected)
+(cd "$dir" && node check_bridge.mjs "ws://127.0.0.1:$port" 3) &
+check_pid=$!
+for _ in $(seq 300); do [ "$(connected)" -gt "$before" ] && break; kill -0 $check_pid 2>/dev/null || break; sleep 0.1; done
+"$heli" sim --realtime --config "$work/config.yaml" --scenario "$work/scenario.yaml" --record "$work/run" \
+  > "$work/sim.log" 2>&1 &
+sim_pid=$!
+wait $check_pid
 check=$?
 [ $check -eq 0 ] || status=$check
 

@@ -119,16 +119,21 @@ bool wait_until(Predicate ready, double timeout_s) {
 
 // Fast DDS 2.9 never retries a DDS Security handshake that failed once (a fresh remote identity
 // is the only thing that starts one again; 2.10+ retries): one pair of nodes in a secured run
-// on a loaded machine then never matched. A secured node that is not ready after this long
-// starts its join over, with a fresh participant (s).
+// on a loaded machine then never matched. A secured node that is not ready after this long (or
+// half its start-up timeout, if less) starts its join over, with a fresh participant (s).
 constexpr double kSecuredJoinPatience = 10.0;
 
-// Thrown by NodeContext::wait_to_join to have run_joining build the node again.
+// Thrown by wait_to_join to have run_joining build the node again.
 struct JoinAgain {};
 
 // Builds and runs a node (`node()` does both); on a secured domain, builds it again each time
-// its start-up wait starts the join over (NodeContext::wait_to_join).
+// its start-up wait starts the join over (wait_to_join).
 int run_joining(const std::function<int()>& node);
+
+// The start-up wait of a node or tool that run_joining builds: wait_until(ready, timeout_s), the
+// timeout counted from the process's first start-up wait. On a secured domain, a join that is
+// not complete after its patience, and not yet at its timeout, throws JoinAgain.
+bool wait_to_join(const std::function<bool()>& ready, double timeout_s, bool secured, spdlog::logger& log);
 
 // What every node owns: its logger, its DDS participant, its lifecycle on heli/node_state and
 // its view of the other nodes' states.
@@ -138,10 +143,9 @@ struct NodeContext {
         secured(!settings.security_dir.empty()) {
     log->info("DDS domain {} (--domain, or dds.domain of --config; built in 0)", settings.domain);
   }
-  // The node's start-up wait: wait_until(ready, timeout_s), the timeout counted from the
-  // process's first start-up wait. Under run_joining on a secured domain, a join that is not
-  // complete after kSecuredJoinPatience, and not yet at its timeout, throws JoinAgain.
-  bool wait_to_join(const std::function<bool()>& ready, double timeout_s);
+  bool wait_to_join(const std::function<bool()>& ready, double timeout_s) {
+    return heli::wait_to_join(ready, timeout_s, secured, *log);
+  }
   std::shared_ptr<spdlog::logger> log;
   Participant dds;
   NodeLifecycle lifecycle;

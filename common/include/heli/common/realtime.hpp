@@ -27,4 +27,13 @@ struct RealtimeOutcome {
 };
 RealtimeOutcome apply_realtime(const RealtimeSettings& settings);
 
+// The nice value of heli's nodes where the machine allows it (root or CAP_SYS_NICE), so other
+// work on a busy machine does not starve a loop past its 200 ms timeouts.
+constexpr int kNodeNice = -10;
+
+// A node process started at the default nice value (0) takes kNodeNice if it may; one started
+// with `nice` keeps what it was given. It acts within the process's session (autogroup): heli
+// sim gives each of its nodes a session of its own at kNodeNice as well.
+void favour_node_process();
+
 }  // namespace heli
