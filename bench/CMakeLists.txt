@@ -7,3 +7,7 @@ add_dependencies(bench_mpc heli_test_data)
 # How the MPC step's cost grows with p and m (held set-point and preview): build/bench/bench_horizons
 add_executable(bench_horizons bench_horizons.cpp)
 target_link_libraries(bench_horizons PRIVATE heli_mpc)
+
+# The baseline of the loop: heli's 3 hops over Fast DDS with nothing done at each: build/bench/bare_chain
+add_executable(bare_chain bare_chain.cpp)
+target_link_libraries(bare_chain PRIVATE heli_node)

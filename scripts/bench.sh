@@ -75,7 +75,25 @@ section_security() {
   done
 }
 
-SECTIONS="qp m4 security"
+# --- Lockstep: heli sim (recorder on) against its baseline, the bare 3-hop chain, in one run -----
+# The bare chain (bench/bare_chain) passes heli's samples through 3 processes with heli's QoS and
+# transport and does nothing else: what heli's nodes add is the difference.
+section_lockstep() {
+  run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
+  local work="$build/bench_lockstep" heli="$build/app/heli"
+  rm -rf "$work" && mkdir -p "$work"
+  printf 'dds: {domain: 174}\n' > "$work/lockstep.yaml"
+  run "$heli" sim --config "$work/lockstep.yaml" --no-plot --record "$work/run"
+  grep '\[plant\] info: finished: flew' "$log" | tail -1 | sed -E 's/.*\(([0-9]+) samples\/s\).*median ([0-9]+) us, p99 ([0-9]+) us.*/\1 \2 \3/' |
+    awk '{ printf "| lockstep, heli sim with its recorder | %d | | | samples/s |\n", $1
+           printf "| lockstep round trip, heli sim (measurement -> command) | %d | %d | | us |\n", $2, $3 }'
+  run "$build/bench/bare_chain" 175 1201 reliable
+  grep '^bare chain:' "$log" | tail -1 | sed -E 's/.*\(([0-9]+) samples\/s\); round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3 \4/' |
+    awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
+           printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $2, $3, $4 }'
+}
+
+SECTIONS="qp m4 security lockstep"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"

@@ -11,6 +11,7 @@
 #include <chrono>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <fstream>
 #include <set>
 #include <sstream>
@@ -103,6 +104,19 @@ class Process {
 };
 
 // A fresh folder for one test, and a config file on a domain of its own (tests run in parallel).
+// When `text` first appears in a process's log (stderr, polled; steady-clock s), or nothing
+// after `timeout_s`. Tests time their faults from what a node says, not from a fixed sleep: on a
+// busy machine start-up takes seconds.
+inline std::optional<double> when_logged(const Process& p, const std::string& text, double timeout_s) {
+  const auto now = [] { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); };
+  const double deadline = now() + timeout_s;
+  while (now() < deadline) {
+    if (p.err().find(text) != std::string::npos) return now();
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  return std::nullopt;
+}
+
 inline std::string make_test_dir(const std::string& name) {
   const std::string dir = std::filesystem::temp_directory_path().string() + "/heli-test-" + name + "-" + std::to_string(getpid());
   std::filesystem::remove_all(dir);

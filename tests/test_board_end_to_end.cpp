@@ -91,7 +91,8 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 7\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
   Process sim({"sim", "--rig", "virtual", "--config", domain_config(dir, 53), "--scenario", scenario, "--record", dir + "/run"},
               dir, "sim");
-  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  ASSERT_TRUE(test::when_logged(sim, "[gateway] info: running: host control", 60)) << sim.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));  // 30 samples flown
   const pid_t board = child_with_role(sim.pid(), "board-sim");
   ASSERT_GT(board, 0);
   kill(board, SIGUSR1);
@@ -127,7 +128,8 @@ TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   Process estimator({"estimator", "--config", config}, dir, "estimator");
   Process controller({"controller", "--config", config}, dir, "controller");
   Process gateway({"gateway", "--config", config, "--port", link, "--wait-for", "estimator,controller,recorder"}, dir, "gateway");
-  std::this_thread::sleep_for(std::chrono::milliseconds(4000));
+  ASSERT_TRUE(test::when_logged(gateway, "running: host control", 60)) << gateway.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));  // 40 samples flown
   controller.signal(SIGKILL);
   std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   for (Process* p : {&gateway, &estimator, &recorder, &board}) p->signal(SIGTERM);

@@ -141,7 +141,8 @@ TEST(EndToEnd, AKilledControllerBringsTheMotorsToZeroWithin200ms) {
   Process controller({"controller", "--config", config}, dir, "controller");
   Process plant({"plant", "--config", config, "--realtime", "--duration", "5", "--wait-for", "estimator,controller,recorder"},
                 dir, "plant");
-  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  ASSERT_TRUE(test::when_logged(plant, "info: running:", 60)) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));  // 50 samples flown
   controller.signal(SIGKILL);
   ASSERT_TRUE(plant.wait(30));
   EXPECT_EQ(plant.exit_code(), 0) << plant.err();

@@ -15,18 +15,7 @@ namespace {
 
 using test::Process;
 using test::domain_config;
-
-double now_s() { return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count(); }
-
-// When `text` first appears in the launcher's log (polled), or nothing after `timeout_s`.
-std::optional<double> when_logged(const Process& p, const std::string& text, double timeout_s) {
-  const double deadline = now_s() + timeout_s;
-  while (now_s() < deadline) {
-    if (p.err().find(text) != std::string::npos) return now_s();
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  return std::nullopt;
-}
+using test::when_logged;
 
 // The pid in "... (pid N)" after `text` in `log`, or -1.
 pid_t pid_after(const std::string& log, const std::string& text) {

@@ -1,0 +1,130 @@
+// The baseline of heli's loop: the same 3 hops over Fast DDS (measurement -> estimate -> command,
+// heli's types, QoS and transport), in 3 processes, with nothing done at each hop but to pass the
+// sample on: no filter, no MPC, no physics, no recorder. The "plant" writes measurement k, waits
+// for command k and writes k + 1 (lockstep); it prints the throughput and the round trips, which
+// are what heli sim's lockstep figure and its measurement -> command latency compare to.
+//   bare_chain DOMAIN SAMPLES [reliable|best_effort]     (default reliable, as heli sim lockstep)
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <cstdlib>
+#include <functional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "heli/common/dds.hpp"
+
+namespace heli {
+namespace {
+
+constexpr double kMatchTimeout = 30.0, kSampleTimeout = 2.0;  // s
+
+// A hop: takes each `In` as it arrives (on the DDS receive thread, as heli's nodes do) and writes
+// an `Out` with its k, until SIGTERM.
+template <class In, class Out>
+int relay(const DdsSettings& settings, const char* name) {
+  Participant dds(settings, name);
+  Reader<In> in = dds.reader<In>(ReaderHistory::latest);
+  Writer<Out> out = dds.writer<Out>();
+  in.on_data([&] {
+    In sample;
+    while (in.take(sample)) {
+      Out next;
+      next.k(sample.k());
+      next.epoch(sample.epoch());
+      out.write(next);
+    }
+  });
+  static std::atomic<bool> stop{false};
+  std::signal(SIGTERM, [](int) { stop = true; });
+  while (!stop) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  in.on_data(nullptr);
+  return 0;
+}
+
+msg::Measurement measurement(long k) {
+  msg::Measurement m;
+  m.k(std::uint32_t(k));
+  m.epoch(1);
+  return m;
+}
+
+// Whether command k came (older ones are dropped), waiting up to `timeout_s` for the next arrival.
+bool answered(Reader<msg::ActuatorCommand>& commands, Waiter& arrived, long k, double timeout_s) {
+  msg::ActuatorCommand c;
+  for (;;) {
+    while (commands.take(c))
+      if (c.k() == std::uint32_t(k)) return true;
+    if (!arrived.wait(timeout_s)) return false;
+  }
+}
+
+int plant(const DdsSettings& settings, long samples) {
+  Participant dds(settings, "plant");
+  Writer<msg::Measurement> measurements = dds.writer<msg::Measurement>();
+  Reader<msg::ActuatorCommand> commands = dds.reader<msg::ActuatorCommand>(ReaderHistory::latest);
+  Waiter arrived;
+  commands.notify(arrived);
+  // Until the whole chain has matched (the relays' writers too), measurement 0 goes out again
+  // every 50 ms; the timed samples are k = 1 .. SAMPLES.
+  bool chained = false;
+  for (int tries = 0; !chained && tries < int(kMatchTimeout / 0.05); ++tries) {
+    measurements.write(measurement(0));
+    chained = answered(commands, arrived, 0, 0.05);
+  }
+  if (!chained) {
+    std::fprintf(stderr, "bare_chain: the chain did not answer within %.0f s\n", kMatchTimeout);
+    return 1;
+  }
+  std::vector<double> round_trips;
+  round_trips.reserve(std::size_t(samples));
+  const auto started = std::chrono::steady_clock::now();
+  for (long k = 1; k <= samples; ++k) {
+    const auto sent = std::chrono::steady_clock::now();
+    measurements.write(measurement(k));
+    if (!answered(commands, arrived, k, kSampleTimeout)) {
+      std::fprintf(stderr, "bare_chain: no command for k=%ld within %.0f s\n", k, kSampleTimeout);
+      return 1;
+    }
+    round_trips.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent).count());
+  }
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+  std::sort(round_trips.begin(), round_trips.end());
+  const auto at = [&](double q) { return round_trips[std::size_t(q * double(round_trips.size() - 1))]; };
+  std::printf("bare chain: %ld samples in %.3f s (%.0f samples/s); round trip median %.0f us, p99 %.0f us, max %.0f us\n",
+              samples, seconds, double(samples) / seconds, at(0.5), at(0.99), round_trips.back());
+  return 0;
+}
+
+pid_t fork_relay(const std::function<int()>& role) {
+  const pid_t pid = fork();
+  if (pid == 0) std::_Exit(role());
+  return pid;
+}
+
+}  // namespace
+}  // namespace heli
+
+int main(int argc, char** argv) {
+  const std::string delivery = argc > 3 ? argv[3] : "reliable";
+  const long samples = argc > 2 ? std::atol(argv[2]) : 0;
+  if (argc < 3 || argc > 4 || samples < 2 || (delivery != "reliable" && delivery != "best_effort")) {
+    std::fprintf(stderr, "usage: bare_chain DOMAIN SAMPLES(>= 2) [reliable|best_effort]\n");
+    return 2;
+  }
+  heli::DdsSettings settings = heli::on_domain(std::atoi(argv[1]));
+  settings.loop_delivery = delivery == "reliable" ? heli::LoopDelivery::reliable : heli::LoopDelivery::best_effort;
+  using namespace heli;
+  const pid_t estimator = fork_relay([&] { return relay<msg::Measurement, msg::StateEstimate>(settings, "estimator"); });
+  const pid_t controller = fork_relay([&] { return relay<msg::StateEstimate, msg::ActuatorCommand>(settings, "controller"); });
+  const int status = plant(settings, samples);
+  for (pid_t p : {estimator, controller}) kill(p, SIGTERM);
+  for (pid_t p : {estimator, controller}) waitpid(p, nullptr, 0);
+  return status;
+}
