@@ -248,6 +248,11 @@ void use_transports(fdds::DomainParticipantQos& qos, const DdsSettings& settings
 
 void use_discovery(fdds::DomainParticipantQos& qos, const DdsSettings& settings) {
   auto& builtin = qos.wire_protocol().builtin;
+  // After its first 5 announcements (0.5 s), a participant announces itself every 3 s by
+  // default: one lost exchange on a busy machine then hid it for up to 3 s (`heli topics`, which
+  // listens 2 s, missed the plant and estimator of a running flight). Every 0.5 s repairs it in
+  // time, for one small multicast datagram per participant.
+  builtin.discovery_config.leaseDuration_announcementperiod = {0, 500000000};
   for (const std::string& peer : settings.initial_peers) builtin.initialPeersList.push_back(udp_locator(peer));
   if (settings.discovery_server.empty()) return;
   // A client of the server `fastdds discovery -i 0 -l ADDRESS -p PORT` (server id 0's GUID).
