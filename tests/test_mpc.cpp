@@ -283,7 +283,9 @@ void expect_rate_limit_exact() {
     const Input u_prev(Scalar(prev(rng)), Scalar(prev(rng))), w(Scalar(wanted(rng)), Scalar(wanted(rng)));
     const Input u = limits.rate_limit(w, u_prev);
     ASSERT_TRUE(limits.within_limits(u, u_prev)) << "u_prev " << u_prev.transpose() << " wanted " << w.transpose();
-    if (limits.within_limits(w, u_prev)) ASSERT_EQ(u, w);
+    if (limits.within_limits(w, u_prev)) {
+      ASSERT_EQ(u, w);
+    }
   }
 }
 
