@@ -1,4 +1,4 @@
-// Real-time scheduling of the loop's nodes (realtime.*, --rt-priority, --cpu): CPU lists, the
+// Real-time scheduling of the loop's nodes (realtime.*, --rt-priority, --cpu): CPU lists, the loop clock, the
 // scheduler a process really gets, a real-time run whose nodes say they run SCHED_FIFO with
 // locked memory, and bad lists and priorities refused before anything starts.
 #include <gtest/gtest.h>
@@ -30,6 +30,27 @@ TEST(Realtime, CpuListsAsTasksetWritesThem) {
   EXPECT_EQ(parse_cpu_list("1-3,0", 4), (std::vector<int>{1, 2, 3, 0}));
   for (const char* bad : {"", "2", "0-2", "1-0", "-1", "a", "0,", "0-", "0x", "0,,1", "1.5"})
     EXPECT_FALSE(parse_cpu_list(bad, 2).has_value()) << "'" << bad << "'";
+}
+
+// A loop within a period of its slot keeps its clock; one further behind restarts it from now,
+// and the slots after follow from there.
+TEST(Realtime, AClockMoreThanAPeriodBehindRestartsFromNow) {
+  RealTimeClock clock(0.05, 100.0);
+  EXPECT_DOUBLE_EQ(clock.slot(3), 100.15);
+  EXPECT_EQ(clock.catch_up(3, 100.15 + 0.049), 0.0);  // late, but within a period
+  EXPECT_DOUBLE_EQ(clock.slot(4), 100.2);
+  EXPECT_NEAR(clock.catch_up(4, 100.2 + 0.3), 0.3, 1e-12);  // frozen for 0.3 s
+  EXPECT_DOUBLE_EQ(clock.slot(4), 100.5);
+  EXPECT_DOUBLE_EQ(clock.slot(5), 100.55);
+  EXPECT_EQ(clock.catch_up(5, 100.55), 0.0);
+}
+
+TEST(Realtime, AGapBetweenTurnsLongerThanTheStallIsAStall) {
+  StallWatch turns(0.05, 10.0);
+  EXPECT_FALSE(turns.turn(10.002));
+  EXPECT_FALSE(turns.turn(10.051));  // 49 ms
+  EXPECT_TRUE(turns.turn(10.2));
+  EXPECT_FALSE(turns.turn(10.201));
 }
 
 // As root (CI): the calling process runs SCHED_FIFO at the priority, on the CPU; then back.

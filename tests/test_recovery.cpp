@@ -97,7 +97,8 @@ TEST(Recovery, ForgedSamplesAreIgnoredAndTheFailsafeStillTripsWhenTheControllerS
                 dir, "plant");
   auto forger = std::make_unique<Forger>(81);
   forger->start();
-  std::this_thread::sleep_for(std::chrono::milliseconds(7500));
+  ASSERT_TRUE(test::when_logged(plant, "info: running:", 60)) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(7200));
   controller.signal(SIGKILL);  // the forger goes on: its commands must not keep the motors running
   ASSERT_TRUE(plant.wait(30));
   forger->stop();
@@ -159,7 +160,8 @@ TEST(Recovery, ARestartedControllerArmAfterTheFailsafeAndARestartedPlantResumeWi
   Process estimator({"estimator", "--config", config, "--stay"}, dir, "estimator");
   auto controller = std::make_unique<Process>(std::vector<std::string>{"controller", "--config", config, "--stay"}, dir, "controller");
   Process plant(plant_args, dir, "plant");
-  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  ASSERT_TRUE(test::when_logged(plant, "info: running:", 60)) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
   // The controller dies and comes back after 1 s: the plant failed safe meanwhile and stays off.
   controller.reset();
   std::this_thread::sleep_for(std::chrono::milliseconds(1000));
@@ -235,7 +237,8 @@ TEST(Recovery, AHotStandbyTakesOverFromAKilledAndFromAFrozenPrimaryWithoutFailsa
   Process plant({"plant", "--config", config, "--realtime", "--duration", "11", "--wait-for",
                  "estimator,controller,standby,recorder,setpoints"},
                 dir, "plant");
-  std::this_thread::sleep_for(std::chrono::milliseconds(3000));
+  ASSERT_TRUE(test::when_logged(plant, "info: running:", 60)) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
   primary.reset();  // SIGKILL: the standby takes over
   std::this_thread::sleep_for(std::chrono::milliseconds(2000));
   // A new primary takes the output back, then freezes: the standby takes over again.
@@ -296,7 +299,8 @@ TEST(Recovery, DisarmTurnsTheMotorsOffAndArmBringsThemBackAndBothNeedAPlantToAns
   // busy machine) both find it flying.
   Process plant({"plant", "--config", config, "--realtime", "--duration", "12", "--wait-for", "estimator,controller,recorder"},
                 dir, "plant");
-  std::this_thread::sleep_for(std::chrono::milliseconds(2000));
+  ASSERT_TRUE(test::when_logged(plant, "info: running:", 60)) << plant.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1500));
   Process disarm({"disarm", "--config", config}, dir, "disarm");
   ASSERT_TRUE(disarm.wait(10));
   EXPECT_EQ(disarm.exit_code(), 0) << disarm.err();
@@ -371,7 +375,8 @@ TEST(Recovery, TheLaunchersStandbyTakesOverFromAPrimaryThatFreezesByItselfInReal
     pid = find_process(primary, "--standby");
   }
   ASSERT_GT(pid, 0) << "no primary controller started";
-  std::this_thread::sleep_for(std::chrono::seconds(6));  // start-up, then a few seconds of flight
+  ASSERT_TRUE(test::when_logged(sim, "[plant] info: running:", 60)) << sim.err();
+  std::this_thread::sleep_for(std::chrono::seconds(4));  // a few seconds of flight
   kill(pid, SIGSTOP);
   ASSERT_TRUE(sim.wait(120));
   EXPECT_EQ(sim.exit_code(), 0) << sim.err();

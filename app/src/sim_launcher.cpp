@@ -69,23 +69,39 @@ struct Child {
 // a loaded machine a live estimator's and recorder's heartbeats once lapsed, two runs at once.
 constexpr double kFrozenConfirm = 0.25;
 
-// What /proc says of a process's main thread: "" if it is running its loop, else why not.
-std::string main_thread_stuck(Child& c, double now) {
-  const std::string pid = std::to_string(c.pid);
-  std::ifstream status("/proc/" + pid + "/task/" + pid + "/status");
-  long sleeps = -1;
+// One thread of a process, as /proc/PID/task/TID tells it.
+struct ProcThread {
+  char state = '?';              // R running, S sleeping, D in I/O, T stopped, t traced, ...
+  long voluntary_switches = -1;  // how often it went to sleep by itself
+  std::string wait_channel = "?";  // the kernel function it sleeps in
+};
+
+ProcThread read_thread(const std::string& task_dir) {
+  ProcThread t;
+  std::ifstream status(task_dir + "/status");
   for (std::string line; std::getline(status, line);) {
     const std::size_t state = line.rfind("State:", 0) == 0 ? line.find_first_not_of(" \t", 6) : std::string::npos;
-    if (state != std::string::npos && (line[state] == 'T' || line[state] == 't')) return "its main thread is stopped";
-    if (line.rfind("voluntary_ctxt_switches:", 0) == 0) sleeps = std::atol(line.c_str() + 24);
+    if (state != std::string::npos) t.state = line[state];
+    if (line.rfind("voluntary_ctxt_switches:", 0) == 0) t.voluntary_switches = std::atol(line.c_str() + 24);
   }
-  if (sleeps != c.sleeps) {
-    c.sleeps = sleeps;
+  std::ifstream wchan(task_dir + "/wchan");
+  if (std::string text; std::getline(wchan, text) && !text.empty()) t.wait_channel = text;
+  return t;
+}
+
+std::string task_dir(pid_t pid, pid_t tid) { return "/proc/" + std::to_string(pid) + "/task/" + std::to_string(tid); }
+
+// What /proc says of a process's main thread: "" if it is running its loop, else why not.
+std::string main_thread_stuck(Child& c, double now) {
+  const ProcThread main = read_thread(task_dir(c.pid, c.pid));
+  if (main.state == 'T' || main.state == 't') return "its main thread is stopped";
+  if (main.voluntary_switches != c.sleeps) {
+    c.sleeps = main.voluntary_switches;
     c.sleeps_since = now;
     return "";
   }
   if (now - c.sleeps_since < kFrozenConfirm) return "";
-  return sleeps < 0 ? "" : "its main thread has not slept, nor beaten, for " + std::to_string(int(kFrozenConfirm * 1000)) + " ms";
+  return main.voluntary_switches < 0 ? "" : "its main thread has not slept, nor beaten, for " + std::to_string(int(kFrozenConfirm * 1000)) + " ms";
 }
 
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
@@ -146,24 +162,15 @@ Child* reap(std::vector<Child>& children) {
 // (root). Said of a node that ignored SIGTERM, so that a hang at exit can be found afterwards.
 std::string where_threads_wait(pid_t pid) {
   const std::string proc = "/proc/" + std::to_string(pid) + "/task/";
-  const auto read_first = [](const std::string& path) {
-    std::ifstream in(path);
-    std::string text;
-    std::getline(in, text);
-    return text.empty() ? std::string("?") : text;
-  };
   std::map<std::string, int> others;
   std::string main;
   std::error_code error;
   for (std::filesystem::directory_iterator task(proc, error), end; !error && task != end; task.increment(error)) {
-    const std::string tid = task->path().filename().string(), wchan = read_first(task->path().string() + "/wchan");
-    if (tid != std::to_string(pid)) {
-      ++others[wchan];
-      continue;
-    }
-    const std::string stat = read_first(task->path().string() + "/stat");
-    const std::size_t close = stat.rfind(')');
-    main = "main thread " + (close + 2 < stat.size() ? stat.substr(close + 2, 1) : "?") + " in " + wchan;
+    const ProcThread t = read_thread(task->path().string());
+    if (task->path().filename() != std::to_string(pid))
+      ++others[t.wait_channel];
+    else
+      main = std::string("main thread ") + t.state + " in " + t.wait_channel;
   }
   int count = 0;
   std::string listed;
@@ -172,14 +179,14 @@ std::string where_threads_wait(pid_t pid) {
     listed += (listed.empty() ? "" : ", ") + std::to_string(n) + " in " + wchan;
   }
   std::string stack;
-  std::ifstream frames(proc + std::to_string(pid) + "/stack");
+  std::ifstream frames(task_dir(pid, pid) + "/stack");
   for (std::string line; std::getline(frames, line) && stack.size() < 300;) stack += (stack.empty() ? "" : " < ") + line.substr(line.find(' ') + 1);
   return main + "; " + std::to_string(count) + " others: " + listed + (stack.empty() ? "" : "; main thread's kernel stack: " + stack);
 }
 
 // SIGTERM (and SIGCONT, so a stopped child gets it) to every named child still running, then
 // waits up to `grace` s before SIGKILL.
-void stop(std::vector<Child>& children, const std::vector<std::string>& names, double grace) {
+void stop(std::vector<Child>& children, const std::vector<std::string>& names, double grace, spdlog::logger& log) {
   auto selected = [&](const Child& c) {
     if (names.empty()) return true;
     for (const auto& n : names)
@@ -202,8 +209,8 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
   }
   for (Child& c : children)
     if (!c.exited && selected(c)) {
-      node_logger("sim")->error("the {} (pid {}) did not exit within {:g} s of SIGTERM: killing it ({})", c.name, c.pid, grace,
-                                where_threads_wait(c.pid));
+      log.error("the {} (pid {}) did not exit within {:g} s of SIGTERM: killing it ({})", c.name, c.pid, grace,
+                where_threads_wait(c.pid));
       kill(c.pid, SIGKILL);
     }
   for (Child& c : children)
@@ -214,11 +221,11 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
 }
 
 // A frozen node does not react to SIGTERM: it is killed at once, then the others stopped.
-void stop_after_freeze(std::vector<Child>& children, Child& frozen) {
+void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logger& log) {
   kill(frozen.pid, SIGKILL);
   waitpid(frozen.pid, &frozen.status, 0);
   frozen.exited = true;
-  stop(children, {}, 5.0);
+  stop(children, {}, 5.0, log);
 }
 
 std::string default_run_dir() {
@@ -597,7 +604,8 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   Child& driver = *find(children, on_board ? "gateway" : "plant");
   Child& recorder = *find(children, "recorder");
   std::vector<bool> injected(options.faults.size(), false);
-  double last_turn = wall_seconds(), judge_heartbeats_from = 0;
+  StallWatch turns(kSelfStall, wall_seconds());
+  double judge_heartbeats_from = 0;
   Child* clean_exit = nullptr;  // the first node that exited 0 by itself, and when
   double clean_exit_at = 0;
   while (!stop_requested()) {
@@ -637,15 +645,14 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       const int code = done->failure_code;
       log->error("the {} (pid {}) {}{}: stopping the others", done->name, done->pid, describe_exit(done->status),
                  done->killed_by_fault ? " (by --fault; the flight cannot go on without it)" : "");
-      stop(children, {}, 5.0);
+      stop(children, {}, 5.0, *log);
       return code;
     }
     // While this launcher itself was not running (the whole machine stalled: two runs on one
     // machine once called a node frozen at the same instant), every lease ran out; heartbeats
     // are judged again one lease after it runs on, by when a live node has asserted its own.
     const double now = wall_seconds();
-    if (now - last_turn > kSelfStall) judge_heartbeats_from = now + topics::kHeartbeatLease;
-    last_turn = now;
+    if (turns.turn(now)) judge_heartbeats_from = now + topics::kHeartbeatLease;
     Child* frozen = nullptr;
     std::string stuck;
     for (Child& c : children) {
@@ -661,30 +668,30 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
                  topics::kHeartbeatLease, stuck, frozen->stopped_by.empty() ? "" : " (stopped by --fault " + frozen->stopped_by + ")",
                  replaced ? "killed it; the standby controller flies on alone" : "stopping every node");
       if (replaced) continue;
-      stop_after_freeze(children, *frozen);
+      stop_after_freeze(children, *frozen, *log);
       return frozen->failure_code;
     }
     if (wall_seconds() > deadline) {
       log->error("the run did not end within {:.0f} s (flight at t = {:.2f} s): stopping every node", time_limit,
                  watch.run_time());
-      stop(children, {}, 5.0);
+      stop(children, {}, 5.0, *log);
       return sim_exit::timed_out;
     }
     watch.wait(0.005);
   }
   if (stop_requested()) {
     log->warn("interrupted: stopping every node");
-    stop(children, {}, 5.0);
+    stop(children, {}, 5.0, *log);
     return sim_exit::interrupted;
   }
   const double flown = wall_seconds() - started;
-  stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0);
+  stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0, *log);
   const double recorder_deadline = wall_seconds() + 10;  // the recorder leaves by itself once the topics are quiet
   while (!recorder.exited && wall_seconds() < recorder_deadline) {
     reap(children);
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  stop(children, {"recorder"}, 2.0);
+  stop(children, {"recorder"}, 2.0, *log);
   for (const Child& c : children) {
     if (succeeded(c) || c.killed_by_fault || c.replaced) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));

@@ -16,6 +16,7 @@
 
 #include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/controller/setpoint_intake.hpp"
 #include "heli/gateway/command_due.hpp"
 #include "heli/protocol/link_rate.hpp"
@@ -73,15 +74,15 @@ class Gateway {
       return 1;
     }
     arm();
-    double last_heartbeat = 0, last_link_status = 0, last_turn = wall_seconds();
+    double last_heartbeat = 0, last_link_status = 0;
+    StallWatch turns(kSelfStall, wall_seconds());
     while (!stop_requested() && !finished()) {
       service_serial(0.002);
-      if (const double now = wall_seconds(); now - last_turn > kSelfStall) command_due_.resumed(now);
+      if (const double now = wall_seconds(); turns.turn(now)) command_due_.resumed(now);
       handle_arm_requests();
       if (host) forward_commands();
       else forward_setpoints();
       const double now = wall_seconds();
-      last_turn = now;
       if (now - last_heartbeat >= 0.05) {
         send_simple(proto::MsgId::heartbeat);
         last_heartbeat = now;

@@ -1,6 +1,7 @@
 #include "heli/monitor/csv_format.hpp"
 
-#include <iomanip>
+#include <array>
+#include <charconv>
 #include <sstream>
 
 #include "heli/common/topics.hpp"
@@ -8,16 +9,23 @@
 namespace heli {
 namespace {
 
-// Writes values comma-separated with round-trip precision.
+// Writes values comma-separated, each as the shortest text that reads back as the same value
+// (std::to_chars: exact, and several times cheaper than an ostream at 17 digits). The row goes
+// to the stream in one write.
 class Row {
  public:
-  explicit Row(std::ostream& out) : out_(out) { out_ << std::setprecision(17); }
-  ~Row() { out_ << '\n'; }
+  explicit Row(std::ostream& out) : out_(out) {}
+  ~Row() {
+    put('\n');
+    out_.write(text_.data(), std::streamsize(size_));
+  }
   template <class T>
   Row& operator<<(const T& v) {
-    if (!first_) out_ << ',';
+    if (!first_) put(',');
     first_ = false;
-    out_ << +v;  // '+' prints octets as numbers
+    if (text_.size() - size_ < kLongestValue) spill();
+    // '+' prints octets and bools as numbers
+    size_ = std::size_t(std::to_chars(text_.data() + size_, text_.data() + text_.size(), +v).ptr - text_.data());
     return *this;
   }
   template <class T, std::size_t N>
@@ -27,7 +35,18 @@ class Row {
   }
 
  private:
+  static constexpr std::size_t kLongestValue = 32;  // "-2.2250738585072014e-308" is 24
+  void put(char c) {
+    if (size_ == text_.size()) spill();
+    text_[size_++] = c;
+  }
+  void spill() {
+    out_.write(text_.data(), std::streamsize(size_));
+    size_ = 0;
+  }
   std::ostream& out_;
+  std::array<char, 512> text_;
+  std::size_t size_ = 0;
   bool first_ = true;
 };
 

@@ -1,21 +1,24 @@
 #include "heli/monitor/csv_table.hpp"
 
-#include <cstdlib>
+#include <algorithm>
+#include <charconv>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
 
 namespace heli {
 
 namespace {
 
-// One cell as a number; a cut or garbled one (a writer killed mid-row) names the file, row and column.
-double number(const std::string& cell, const std::string& path, std::size_t row, std::size_t column) {
-  char* end = nullptr;
-  const double x = std::strtod(cell.c_str(), &end);
-  if (cell.empty() || *end != '\0')
-    throw std::runtime_error(path + ":" + std::to_string(row) + ": column " + std::to_string(column) + " is '" + cell +
-                             "', not a number");
+// One cell as a number (std::from_chars: exact, and without strtod's locale); a cut or garbled
+// one (a writer killed mid-row) names the file, row and column.
+double number(std::string_view cell, const std::string& path, std::size_t row, std::size_t column) {
+  double x = 0;
+  const auto [end, error] = std::from_chars(cell.data(), cell.data() + cell.size(), x);
+  if (cell.empty() || error != std::errc{} || end != cell.data() + cell.size())
+    throw std::runtime_error(path + ":" + std::to_string(row) + ": column " + std::to_string(column) + " is '" +
+                             std::string(cell) + "', not a number");
   return x;
 }
 
@@ -33,9 +36,13 @@ CsvTable CsvTable::read(const std::string& path) {
   while (std::getline(header, cell, ',')) order.push_back(&t.columns_[cell]);
   for (std::size_t row = 2; std::getline(in, line); ++row) {
     if (in.eof()) break;  // a last line without its newline was cut off (a killed recorder)
-    std::istringstream cells(line);
+    std::string_view rest(line);
     std::size_t i = 0;
-    for (; i < order.size() && std::getline(cells, cell, ','); ++i) order[i]->push_back(number(cell, path, row, i + 1));
+    for (; i < order.size() && !rest.empty(); ++i) {
+      const std::size_t comma = std::min(rest.find(','), rest.size());
+      order[i]->push_back(number(rest.substr(0, comma), path, row, i + 1));
+      rest.remove_prefix(std::min(comma + 1, rest.size()));
+    }
     if (i != order.size()) throw std::runtime_error(path + ":" + std::to_string(row) + ": too few columns");
     ++t.rows_;
   }

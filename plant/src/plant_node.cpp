@@ -6,6 +6,7 @@
 
 #include "heli/common/freshness.hpp"
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/plant/bullet_rig.hpp"
 #include "heli/plant/rig_io.hpp"
 
@@ -65,6 +66,7 @@ class PlantNode {
                                                 ", " + std::to_string(samples) + " samples of " +
                                                 fmt::format("{:g}", Ts) + " s, epoch " + std::to_string(epoch_));
     start_wall_ = wall_seconds();
+    clock_ = RealTimeClock(Ts, start_wall_);
     MotorSignals applied_over_last = motors_.applied();
     int flown = 0;
     for (k_ = 0; int(k_) <= samples && !stop_requested(); ++k_, ++flown) {
@@ -101,14 +103,11 @@ class PlantNode {
     return ok;
   }
 
-  // Real time: a plant that fell more than a sample behind its clock (it was frozen, or the
-  // machine stalled) restarts its clock from now instead of racing through the missed samples.
+  // Real time: a plant that fell more than a sample behind its clock restarts it (RealTimeClock).
   void keep_real_time() {
     if (options_.lockstep) return;
-    const double late = wall_seconds() - (start_wall_ + k_ * config_.mpc.Ts);
-    if (late <= config_.mpc.Ts) return;
-    start_wall_ += late;
-    node_.log->warn("k={}: {:.0f} ms behind real time: clock restarted from now", k_, late * 1e3);
+    if (const double late = clock_.catch_up(long(k_), wall_seconds()); late > 0)
+      node_.log->warn("k={}: {:.0f} ms behind real time: clock restarted from now", k_, late * 1e3);
   }
 
   void publish_measurement(double t, const RigState& x, const MotorSignals& applied) {
@@ -129,7 +128,7 @@ class PlantNode {
   // so a dead controller costs at most one timeout. Returns the latency of this sample's command
   // (s), or -1 if it did not come.
   double await_command() {
-    const double slot_end = !options_.lockstep ? start_wall_ + (k_ + 1) * config_.mpc.Ts
+    const double slot_end = !options_.lockstep ? clock_.slot(long(k_) + 1)
                             : armed_ ? published_at_ + input_timeout(config_.command_timeout, true)
                                      : published_at_;
     in_force_at_start_ = command_;
@@ -336,6 +335,7 @@ class PlantNode {
   std::uint8_t commanded_by_ = 0;  // ActuatorCommand::controller of the command in force
   bool armed_ = true;
   double start_wall_ = 0, published_at_ = 0;
+  RealTimeClock clock_{0, 0};
   std::vector<double> latencies_;
   NodeContext node_;
   Writer<msg::Measurement> measurement_writer_;

@@ -1,8 +1,11 @@
 /* Another vendor's DDS on heli's topics: Cyclone DDS with every QoS left at its default (volatile,
  * infinite liveliness lease, no deadline), on C types idlc generated from idl/heli.idl.
  *
- *   cyclone_peer setpoint DOMAIN THETA PSI FROM [ros2]  writes one set-point (in force from FROM s)
- *                                                       once a reader matched; exit 0, 1 if none in 30 s
+ *   cyclone_peer setpoint DOMAIN THETA PSI FROM READERS [ros2]
+ *                                                       writes one set-point (in force from FROM s) once
+ *                                                       READERS readers matched (volatile: a reader
+ *                                                       matched later never gets it); exit 0, 1 if
+ *                                                       fewer in 30 s
  *   cyclone_peer truth DOMAIN COUNT [ros2]              reads COUNT heli/plant_truth samples, prints
  *                                                       the last; exit 0, 1 if fewer in 30 s
  * ros2: the names dds.ros2_names gives them (rt/heli/..., heli::msg::dds_::Type_).
@@ -34,16 +37,16 @@ static dds_entity_t topic(dds_entity_t participant, const dds_topic_descriptor_t
   return t;
 }
 
-static int send_setpoint(dds_entity_t participant, double theta, double psi, double from, int ros2) {
+static int send_setpoint(dds_entity_t participant, double theta, double psi, double from, int readers, int ros2) {
   const dds_entity_t t = topic(participant, named(&heli_msg_SetPoint_desc, "heli::msg::dds_::SetPoint_", ros2), "heli/setpoint", ros2);
   const dds_entity_t writer = dds_create_writer(participant, t, NULL, NULL);
   dds_publication_matched_status_t matched = {0};
-  for (int i = 0; i < 300 && matched.current_count == 0; ++i) {
+  for (int i = 0; i < 300 && (int)matched.current_count < readers; ++i) {
     dds_sleepfor(DDS_MSECS(100));
     dds_get_publication_matched_status(writer, &matched);
   }
-  if (matched.current_count == 0) {
-    fprintf(stderr, "cyclone_peer: no reader of heli/setpoint matched in 30 s\n");
+  if ((int)matched.current_count < readers) {
+    fprintf(stderr, "cyclone_peer: %d of %d readers of heli/setpoint matched in 30 s\n", (int)matched.current_count, readers);
     return 1;
   }
   const heli_msg_SetPoint s = {.stamp = from, .theta = theta, .psi = psi, .index = 0, .count = 1};
@@ -84,7 +87,7 @@ static int read_truth(dds_entity_t participant, int count, int ros2) {
 
 int main(int argc, char** argv) {
   if (argc < 4) {
-    fprintf(stderr, "usage: cyclone_peer setpoint DOMAIN THETA PSI FROM [ros2] | truth DOMAIN COUNT [ros2]\n");
+    fprintf(stderr, "usage: cyclone_peer setpoint DOMAIN THETA PSI FROM READERS [ros2] | truth DOMAIN COUNT [ros2]\n");
     return 2;
   }
   const int setpoint = strcmp(argv[1], "setpoint") == 0;
@@ -94,7 +97,7 @@ int main(int argc, char** argv) {
     fprintf(stderr, "cyclone_peer: cannot create a participant: %s\n", dds_strretcode(-participant));
     return 2;
   }
-  const int status = setpoint && argc >= 6 ? send_setpoint(participant, atof(argv[3]), atof(argv[4]), atof(argv[5]), ros2)
+  const int status = setpoint && argc >= 7 ? send_setpoint(participant, atof(argv[3]), atof(argv[4]), atof(argv[5]), atoi(argv[6]), ros2)
                                            : read_truth(participant, atoi(argv[3]), ros2);
   dds_delete(participant);
   return status;

@@ -20,7 +20,9 @@ trap 'kill -INT $sim_pid 2>/dev/null; wait $sim_pid 2>/dev/null' EXIT
 
 status=0
 "$peer" truth "$domain" 50 $naming || { echo "FAIL: the Cyclone reader did not decode heli/plant_truth"; status=1; }
-"$peer" setpoint "$domain" 0.1 -0.1 5 $naming || { echo "FAIL: the Cyclone set-point writer matched no reader"; status=1; }
+# Two readers: the controller's and the recorder's (a volatile writer's sample reaches only
+# the readers matched when it is written).
+"$peer" setpoint "$domain" 0.1 -0.1 5 2 $naming || { echo "FAIL: the Cyclone set-point writer did not match both readers"; status=1; }
 wait $sim_pid; sim_status=$?
 trap - EXIT
 [ $sim_status -eq 0 ] || { echo "FAIL: heli sim exited $sim_status"; tail -30 "$work/sim.log"; exit 1; }

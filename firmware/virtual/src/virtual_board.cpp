@@ -17,6 +17,7 @@
 #include <vector>
 
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/plant/rig_io.hpp"
 
 namespace heli {
@@ -219,7 +220,7 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
   HandInput hand;
   if (options.hand) hand.start();
   const double Ts = config.mpc.Ts, tick = Ts / options.speed;
-  auto next = std::chrono::steady_clock::now();
+  RealTimeClock clock(tick, wall_seconds());
   double replug_at = -1, t = 0;
   proto::BoardState last_state = firmware.state();
   proto::Fault last_fault = firmware.fault();
@@ -242,19 +243,13 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
     last_state = firmware.state();
     last_fault = firmware.fault();
     board.advance(Ts);
-    const auto period = std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(tick));
-    next += period;
-    // Like the real-time plant, a board-sim that fell more than a tick behind (frozen, or a
-    // stalled host) restarts its clock: racing through the missed ticks would read no frame in
-    // them and fail safe on a link that was never silent. The MCU itself is never stalled.
-    const auto now = std::chrono::steady_clock::now();
-    if (now > next + period) {
+    // Like the real-time plant, a board-sim that fell more than a tick behind restarts its clock
+    // (RealTimeClock). The MCU itself is never stalled.
+    if (const double late = clock.catch_up(k + 1, wall_seconds()); late > 0) {
       board.count_overrun();
-      log->warn("t = {:.2f} s: {:.0f} ms behind real time: clock restarted from now", t,
-                std::chrono::duration<double, std::milli>(now - next).count());
-      next = now;
+      log->warn("t = {:.2f} s: {:.0f} ms behind real time: clock restarted from now", t, late * 1e3);
     }
-    std::this_thread::sleep_until(next);
+    std::this_thread::sleep_for(std::chrono::duration<double>(clock.slot(k + 1) - wall_seconds()));
   }
   pty.close_it();
   if (!options.link.empty()) std::filesystem::remove(options.link);

@@ -36,4 +36,42 @@ constexpr int kNodeNice = -10;
 // sim gives each of its nodes a session of its own at kNodeNice as well.
 void favour_node_process();
 
+// The slots of a loop that runs at a fixed period of wall-clock time (seconds on the clock of
+// wall_seconds()). A loop that fell more than a period behind (it was frozen, or the machine
+// stalled) restarts the clock from now instead of racing through the slots it missed: a real-time
+// plant or board-sim would find no input in them and fail safe on inputs that were never late.
+class RealTimeClock {
+ public:
+  RealTimeClock(double period, double start) : period_(period), start_(start) {}
+  double slot(long k) const { return start_ + double(k) * period_; }  // when slot k begins
+  // If slot k began more than a period before `now`: slot k begins now, and how late it was (s)
+  // is returned. Otherwise 0.
+  double catch_up(long k, double now) {
+    const double late = now - slot(k);
+    if (late <= period_) return 0;
+    start_ += late;
+    return late;
+  }
+
+ private:
+  double period_, start_;
+};
+
+// The gaps between the turns of a loop whose turns are short. A gap longer than `stall` s means
+// the loop itself was not running (stopped, or the whole machine stalled): what it timed
+// meanwhile says nothing about its peers.
+class StallWatch {
+ public:
+  StallWatch(double stall, double now) : stall_(stall), last_(now) {}
+  // A turn at `now`: true if the loop was stalled since the previous one.
+  bool turn(double now) {
+    const bool stalled = now - last_ > stall_;
+    last_ = now;
+    return stalled;
+  }
+
+ private:
+  double stall_, last_;
+};
+
 }  // namespace heli
