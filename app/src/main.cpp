@@ -1,6 +1,10 @@
 // heli: one executable, one subcommand per role (each node also runs alone, so the nodes can be
 // spread over hosts).
 #include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <iostream>
 
@@ -100,9 +104,24 @@ std::vector<std::string> split(const std::string& list) {
   return out;
 }
 
+// The command line, run: its exit code.
+int run_command(int argc, char** argv);
+
 }  // namespace
 
+// Every participant is gone by the time a command returns, but Fast DDS's static teardown
+// (RTPSDomain::stopAll) still sleeps 100 ms: each node's exit, and so each heli sim run, paid it
+// several times over. The process leaves without static destructors once its output is flushed.
 int main(int argc, char** argv) {
+  const int code = run_command(argc, argv);
+  spdlog::shutdown();
+  std::fflush(nullptr);
+  std::_Exit(code);
+}
+
+namespace {
+
+int run_command(int argc, char** argv) {
   CLI::App app{"heli: model predictive control of a 2-DOF helicopter over Fast DDS"};
   app.require_subcommand(1);
   CommonOptions common;
@@ -466,3 +485,5 @@ int main(int argc, char** argv) {
   }
   return 1;
 }
+
+}  // namespace

@@ -602,7 +602,6 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   for (Child& c : children) c.pid = spawn(exe, c.args);
 
   Child& driver = *find(children, on_board ? "gateway" : "plant");
-  Child& recorder = *find(children, "recorder");
   std::vector<bool> injected(options.faults.size(), false);
   StallWatch turns(kSelfStall, wall_seconds());
   double judge_heartbeats_from = 0;
@@ -685,13 +684,11 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return sim_exit::interrupted;
   }
   const double flown = wall_seconds() - started;
+  // A node leaves once the recorder has acknowledged what it wrote (kExitAckTimeout): with the
+  // writers gone, the recording is complete, and the recorder is stopped at once rather than
+  // after its quiet time.
   stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0, *log);
-  const double recorder_deadline = wall_seconds() + 10;  // the recorder leaves by itself once the topics are quiet
-  while (!recorder.exited && wall_seconds() < recorder_deadline) {
-    reap(children);
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
-  }
-  stop(children, {"recorder"}, 2.0, *log);
+  stop(children, {"recorder"}, 5.0, *log);
   for (const Child& c : children) {
     if (succeeded(c) || c.killed_by_fault || c.replaced) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));

@@ -353,10 +353,11 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = topics::kLoopWriterDepth;
   if (qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
-  // A fast heartbeat lets wait_acknowledged() return within ~0.1 s instead of the default 3 s;
-  // on the loop it is what a lost datagram costs before the writer resends it, so 25 ms there,
-  // well inside the 200 ms failsafe window.
-  qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.1);
+  // Readers acknowledge on a heartbeat, which a writer sends only while a sample is unacknowledged:
+  // a fast one lets wait_acknowledged() return within 10 ms (every node waits so at exit) instead
+  // of Fast DDS's 3 s. On the loop it is also what a lost datagram costs before the writer
+  // resends it, and samples stream there: 25 ms, well inside the 200 ms failsafe window.
+  qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.01);
   common_qos(qos, qos_class, durable, data_sharing_);
   offer_liveliness(qos.liveliness(), options);
   return qos;

@@ -80,6 +80,9 @@ class ControllerNode {
       if (watch_silence()) break;
     }
     estimate_reader_.on_data(nullptr);  // returns once a callback in progress has finished
+    // The recorder has it all once we are gone.
+    command_writer_.wait_acknowledged(kExitAckTimeout);
+    status_writer_.wait_acknowledged(kExitAckTimeout);
     return 0;
   }
 

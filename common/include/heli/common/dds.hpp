@@ -119,6 +119,10 @@ class MatchedReaders : public fdds::DataWriterListener {
   int count_ = 0;  // matched readers, as the last callback's status says
 };
 
+// s a node leaving waits for its readers to acknowledge what it wrote: its last state, and the
+// last samples, which the recorder has once the node is gone (heli sim stops the recorder then).
+constexpr double kExitAckTimeout = 1.0;
+
 template <class T>
 class Writer {
  public:
