@@ -684,9 +684,9 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return sim_exit::interrupted;
   }
   const double flown = wall_seconds() - started;
-  // A node leaves once the recorder has acknowledged what it wrote (kExitAckTimeout): with the
-  // writers gone, the recording is complete, and the recorder is stopped at once rather than
-  // after its quiet time.
+  // A node leaves once the recorder has acknowledged what it wrote (wait_acknowledged_at_exit):
+  // with the writers gone, the recording is complete, and the recorder is stopped at once rather
+  // than after its quiet time.
   stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0, *log);
   stop(children, {"recorder"}, 5.0, *log);
   for (const Child& c : children) {

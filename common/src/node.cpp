@@ -23,6 +23,9 @@ std::thread::id g_heartbeat_thread;
 bool g_joining = false;
 double g_first_join = 0;
 
+// How long an exiting node waits for its peers to acknowledge its last state (s): a frozen peer
+// costs at most this much at exit.
+constexpr double kLastStateTimeout = 1.0;
 }  // namespace
 
 void beat_heartbeat() {
@@ -72,7 +75,7 @@ NodeLifecycle::NodeLifecycle(Participant& participant, std::string node,
 NodeLifecycle::~NodeLifecycle() {
   // The last state (finished, say) must reach the peers before the writer goes: a peer that
   // missed the plant's "finished" would never learn that the run is over.
-  writer_.wait_acknowledged(kExitAckTimeout);
+  writer_.wait_acknowledged(kLastStateTimeout);
   std::lock_guard<std::mutex> lock(g_heartbeat_mutex);
   if (g_heartbeat == this) g_heartbeat = nullptr;
 }

@@ -80,9 +80,7 @@ class ControllerNode {
       if (watch_silence()) break;
     }
     estimate_reader_.on_data(nullptr);  // returns once a callback in progress has finished
-    // The recorder has it all once we are gone.
-    command_writer_.wait_acknowledged(kExitAckTimeout);
-    status_writer_.wait_acknowledged(kExitAckTimeout);
+    wait_acknowledged_at_exit(command_writer_, status_writer_);  // the recorder has it all once we are gone
     return 0;
   }
 

@@ -95,7 +95,7 @@ class EstimatorNode {
       if (watch_silence()) break;
     }
     measurement_reader_.on_data(nullptr);  // returns once a callback in progress has finished
-    estimate_writer_.wait_acknowledged(kExitAckTimeout);  // the recorder has it all once we are gone
+    wait_acknowledged_at_exit(estimate_writer_);  // the recorder has it all once we are gone
     return 0;
   }
 

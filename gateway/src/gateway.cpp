@@ -101,9 +101,7 @@ class Gateway {
     }
     send_simple(proto::MsgId::disarm);
     publish_link_status();
-    measurement_writer_.wait_acknowledged(kExitAckTimeout);
-    telemetry_writer_.wait_acknowledged(kExitAckTimeout);
-    link_writer_.wait_acknowledged(kExitAckTimeout);
+    wait_acknowledged_at_exit(measurement_writer_, telemetry_writer_, link_writer_);
     node_.lifecycle.set(NodeStateValue::finished, "board disarmed; frames ok " + std::to_string(decoder_.counters().frames_ok) +
                                                  ", bad " + std::to_string(decoder_.counters().bad()) + "; " +
                                                  std::to_string(diagnostics_.plan_samples) +

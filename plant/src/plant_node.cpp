@@ -297,8 +297,7 @@ class PlantNode {
 
   void finish(int samples, bool complete) {
     const double flown = wall_seconds() - start_wall_;
-    truth_writer_.wait_acknowledged(kExitAckTimeout);
-    measurement_writer_.wait_acknowledged(kExitAckTimeout);
+    wait_acknowledged_at_exit(truth_writer_, measurement_writer_);
     char rate[64];
     std::snprintf(rate, sizeof rate, " in %.3f s (%.0f samples/s)", flown, samples / flown);
     std::string detail = (complete ? "flew " : "stopped after ") + std::to_string(samples) + " samples" + rate;

@@ -3,6 +3,7 @@
 // entity that could not be created.
 #pragma once
 
+#include <algorithm>
 #include <chrono>
 #include <condition_variable>
 #include <functional>
@@ -119,10 +120,6 @@ class MatchedReaders : public fdds::DataWriterListener {
   int count_ = 0;  // matched readers, as the last callback's status says
 };
 
-// s a node leaving waits for its readers to acknowledge what it wrote: its last state, and the
-// last samples, which the recorder has once the node is gone (heli sim stops the recorder then).
-constexpr double kExitAckTimeout = 1.0;
-
 template <class T>
 class Writer {
  public:
@@ -168,6 +165,21 @@ class Writer {
   fdds::DataWriter* writer_;
   const MatchedReaders* matched_readers_;  // owned by the participant
 };
+
+// s a node leaving waits, for all its writers together, until their readers have acknowledged
+// its last samples: the recorder has them all once the node is gone (heli sim stops it then).
+constexpr double kExitAckTimeout = 2.0;
+
+// Within one kExitAckTimeout for every writer, so a reader that died unannounced (matched until
+// its participant's 20 s lease ends) costs the timeout once, not once per writer.
+template <class... W>
+bool wait_acknowledged_at_exit(W&... writers) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(kExitAckTimeout);
+  const auto left = [&] { return std::max(0.0, std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count()); };
+  bool all = true;
+  ((all = writers.wait_acknowledged(left()) && all), ...);
+  return all;
+}
 
 // A reader's DDS listener, with the callbacks its owner sets. Installed when the reader is made
 // and owned by the participant, so it outlives the DataReader: a callback can run on a DDS
