@@ -91,17 +91,20 @@ std::set<int> nice_of(pid_t pid) {
 
 // A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may; one started
 // with `nice -n 3` (here: the test's own nice, inherited) keeps it.
+// A lockstep node has no deadline: it keeps the normal priority, so as not to starve a real-time
+// loop beside it.
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));
-  const auto nice_once_started = [&](const std::string& name) {
-    Process plant({"plant", "--domain", domain}, dir, name);
+  const auto nice_once_started = [&](const std::string& name, const char* mode = "--realtime") {
+    Process plant({"plant", "--domain", domain, mode}, dir, name);
     for (int i = 0; i < 500 && plant.err().find("DDS domain") == std::string::npos; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
     return nice_of(plant.pid());
   };
   ASSERT_EQ(getpriority(PRIO_PROCESS, 0), 0);
   EXPECT_EQ(nice_once_started("default"), std::set<int>{geteuid() == 0 ? -10 : 0}) << "every thread";
+  EXPECT_EQ(nice_once_started("lockstep", "--lockstep"), std::set<int>{0});
   ASSERT_EQ(setpriority(PRIO_PROCESS, 0, 3), 0);
   EXPECT_EQ(nice_once_started("given"), std::set<int>{3});
   if (geteuid() == 0) setpriority(PRIO_PROCESS, 0, 0);
@@ -124,9 +127,25 @@ TEST(Realtime, ARealTimeRunOnSchedFifoAndItsLatencyHistogram) {
   EXPECT_NE(sim.out().find("measurement -> command at the plant: median "), std::string::npos) << sim.out();
   EXPECT_NE(sim.out().find(" us, p90 "), std::string::npos) << sim.out();
   EXPECT_NE(sim.out().find(" us, p99.9 "), std::string::npos) << sim.out();
+  if (geteuid() == 0) {
+    EXPECT_NE(sim.err().find("[plant] info: nice -10\n"), std::string::npos) << sim.err();
+  }
   // The run's config carries them, so hand-started nodes of the same run get them too.
   const std::string recorded = read_file(dir + "/run/config.yaml");
   EXPECT_NE(recorded.find("priority: 5"), std::string::npos) << recorded;
+}
+
+// A lockstep flight runs flat out and has no deadline: at -10 it starved real-time runs beside it.
+TEST(Realtime, ALockstepRunsNodesKeepTheNormalPriority) {
+  const std::string dir = test::make_test_dir("lockstep-nice");
+  const std::string config = test::domain_config(dir, 176);
+  const std::string scenario = test::write_file(dir + "/short.yaml", "duration: 3\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--lockstep", "--no-plot", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(sim.wait(90));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  for (const char* node : {"plant", "estimator", "controller"})
+    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: nice 0 (lockstep: no deadline"), std::string::npos)
+        << node << ":\n" << sim.err();
 }
 
 TEST(Realtime, BadPrioritiesAndCpuListsAreRefusedBeforeAnythingStarts) {

@@ -2,6 +2,7 @@
 // spread over hosts).
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
+#include <sys/resource.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -64,11 +65,14 @@ heli::Config load(const CommonOptions& o) {
   return c;
 }
 
-// Before the node's participant exists, so that the threads Fast DDS starts inherit it.
-void schedule_node(const heli::RealtimeSettings& settings, const std::string& node) {
-  heli::favour_node_process();
+// Before the node's participant exists, so that the threads Fast DDS starts inherit it. A node
+// beside a lockstep plant has no deadline and runs flat out: it keeps the normal priority, so as
+// not to starve real-time loops on the same machine.
+void schedule_node(const heli::RealtimeSettings& settings, const std::string& node, bool on_wall_clock) {
+  if (on_wall_clock) heli::favour_node_process();
   const heli::RealtimeOutcome outcome = heli::apply_realtime(settings);
   const auto log = heli::node_logger(node);
+  log->info("nice {}{}", getpriority(PRIO_PROCESS, 0), on_wall_clock ? "" : " (lockstep: no deadline, so no priority over other work)");
   if (!outcome.applied.empty()) log->info("real time: {}", outcome.applied);
   for (const std::string& refused : outcome.refused) log->warn("real time: {}: running without it", refused);
 }
@@ -429,7 +433,11 @@ int run_command(int argc, char** argv) {
     heli::install_stop_handlers();
     for (auto [cmd, node] : {std::pair{plant, "plant"}, {estimator, "estimator"}, {controller, "controller"},
                              {gateway, "gateway"}, {board_sim, "board"}})
-      if (*cmd) schedule_node(c.realtime, controller_options.standby && cmd == controller ? "standby" : node);
+      if (*cmd) {
+        const bool lockstep = (cmd == plant && !*plant_realtime) || (cmd == estimator && estimator_options.lockstep) ||
+                              (cmd == controller && controller_options.lockstep);
+        schedule_node(c.realtime, controller_options.standby && cmd == controller ? "standby" : node, !lockstep);
+      }
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;
       if (plant->count("--duration") == 0) plant_options.duration = c.duration;

@@ -52,6 +52,7 @@ struct Child {
   std::vector<std::string> args;
   int failure_code = 1;    // the launcher's exit code when this node fails
   bool essential = false;  // the flight cannot go on without it (plant, gateway, board)
+  bool on_wall_clock = true;  // in a real-time or board run, with deadlines: it takes kNodeNice
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
@@ -108,11 +109,9 @@ std::string self_executable() { return std::filesystem::read_symlink("/proc/self
 
 // In a new child, before exec: above ordinary work where allowed (root or CAP_SYS_NICE), so other
 // processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. With
-// autogroup scheduling (Linux's default), nice acts only inside a session: the node gets a session
-// (autogroup) of its own at kNodeNice. Without the right, it stays at 0. The launcher stops its
-// children itself, so they need not share its terminal's signals.
+// autogroup scheduling (Linux's default), nice acts only inside a session: the node has a session
+// (autogroup) of its own, here set to kNodeNice. Without the right, it stays at 0.
 void raise_priority() {
-  setsid();
   std::FILE* group = std::fopen("/proc/self/autogroup", "w");
   if (group != nullptr) {
     std::fprintf(group, "%d", kNodeNice);
@@ -121,14 +120,19 @@ void raise_priority() {
   setpriority(PRIO_PROCESS, 0, kNodeNice);
 }
 
-pid_t spawn(const std::string& exe, const std::vector<std::string>& args) {
+// A lockstep node has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it
+// starved the real-time runs beside it (a board-sim 200 ms without frames, a plant without
+// commands), so it keeps the normal priority. Every node gets a session of its own: the launcher
+// stops its children itself, so they need not share its terminal's signals.
+pid_t spawn(const std::string& exe, const Child& c) {
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(exe.c_str()));
-  for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  for (const auto& a : c.args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
-    raise_priority();
+    setsid();
+    if (c.on_wall_clock) raise_priority();
     execv(exe.c_str(), argv.data());
     _exit(127);
   }
@@ -434,7 +438,7 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
       c.exited = c.killed_by_fault = false;
       c.stopped_by.clear();
       if (c.name == "recorder") restart_recorder_args(c.args);
-      c.pid = spawn(exe, c.args);
+      c.pid = spawn(exe, c);
       log.warn("the {} restarted (pid {})", c.name, c.pid);
       return;
   }
@@ -599,7 +603,10 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const double time_limit = 60.0 + scenario.duration / speed;
   const double started = wall_seconds();
   double deadline = started + time_limit;
-  for (Child& c : children) c.pid = spawn(exe, c.args);
+  for (Child& c : children) {
+    c.on_wall_clock = on_board || !options.lockstep;
+    c.pid = spawn(exe, c);
+  }
 
   Child& driver = *find(children, on_board ? "gateway" : "plant");
   std::vector<bool> injected(options.faults.size(), false);
