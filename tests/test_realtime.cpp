@@ -91,8 +91,7 @@ std::set<int> nice_of(pid_t pid) {
 
 // A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may; one started
 // with `nice -n 3` (here: the test's own nice, inherited) keeps it.
-// A lockstep node has no deadline: it keeps the normal priority, so as not to starve a real-time
-// loop beside it.
+// A lockstep node has no deadline: it comes below a real-time loop beside it (-5, not -10).
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));
@@ -104,7 +103,7 @@ TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   };
   ASSERT_EQ(getpriority(PRIO_PROCESS, 0), 0);
   EXPECT_EQ(nice_once_started("default"), std::set<int>{geteuid() == 0 ? -10 : 0}) << "every thread";
-  EXPECT_EQ(nice_once_started("lockstep", "--lockstep"), std::set<int>{0});
+  EXPECT_EQ(nice_once_started("lockstep", "--lockstep"), std::set<int>{geteuid() == 0 ? -5 : 0});
   ASSERT_EQ(setpriority(PRIO_PROCESS, 0, 3), 0);
   EXPECT_EQ(nice_once_started("given"), std::set<int>{3});
   if (geteuid() == 0) setpriority(PRIO_PROCESS, 0, 0);
@@ -135,8 +134,9 @@ TEST(Realtime, ARealTimeRunOnSchedFifoAndItsLatencyHistogram) {
   EXPECT_NE(recorded.find("priority: 5"), std::string::npos) << recorded;
 }
 
-// A lockstep flight runs flat out and has no deadline: at -10 it starved real-time runs beside it.
-TEST(Realtime, ALockstepRunsNodesKeepTheNormalPriority) {
+// A lockstep flight runs flat out and has no deadline: at -10 it starved real-time runs beside it,
+// at 0 two CPU hogs starved it.
+TEST(Realtime, ALockstepRunsNodesComeBelowRealTimeLoops) {
   const std::string dir = test::make_test_dir("lockstep-nice");
   const std::string config = test::domain_config(dir, 176);
   const std::string scenario = test::write_file(dir + "/short.yaml", "duration: 3\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
@@ -144,7 +144,8 @@ TEST(Realtime, ALockstepRunsNodesKeepTheNormalPriority) {
   ASSERT_TRUE(sim.wait(90));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   for (const char* node : {"plant", "estimator", "controller"})
-    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: nice 0 (lockstep: no deadline"), std::string::npos)
+    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: nice " + (geteuid() == 0 ? "-5" : "0") + " (lockstep: no deadline"),
+              std::string::npos)
         << node << ":\n" << sim.err();
 }
 

@@ -66,13 +66,13 @@ heli::Config load(const CommonOptions& o) {
 }
 
 // Before the node's participant exists, so that the threads Fast DDS starts inherit it. A node
-// beside a lockstep plant has no deadline and runs flat out: it keeps the normal priority, so as
-// not to starve real-time loops on the same machine.
+// beside a lockstep plant has no deadline and runs flat out: it comes below real-time loops on the
+// same machine (kLockstepNodeNice).
 void schedule_node(const heli::RealtimeSettings& settings, const std::string& node, bool on_wall_clock) {
-  if (on_wall_clock) heli::favour_node_process();
+  heli::favour_node_process(on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice);
   const heli::RealtimeOutcome outcome = heli::apply_realtime(settings);
   const auto log = heli::node_logger(node);
-  log->info("nice {}{}", getpriority(PRIO_PROCESS, 0), on_wall_clock ? "" : " (lockstep: no deadline, so no priority over other work)");
+  log->info("nice {}{}", getpriority(PRIO_PROCESS, 0), on_wall_clock ? "" : " (lockstep: no deadline, below real-time loops)");
   if (!outcome.applied.empty()) log->info("real time: {}", outcome.applied);
   for (const std::string& refused : outcome.refused) log->warn("real time: {}: running without it", refused);
 }

@@ -52,7 +52,7 @@ struct Child {
   std::vector<std::string> args;
   int failure_code = 1;    // the launcher's exit code when this node fails
   bool essential = false;  // the flight cannot go on without it (plant, gateway, board)
-  bool on_wall_clock = true;  // in a real-time or board run, with deadlines: it takes kNodeNice
+  bool on_wall_clock = true;  // in a real-time or board run, with deadlines: kNodeNice, else kLockstepNodeNice
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
@@ -110,19 +110,19 @@ std::string self_executable() { return std::filesystem::read_symlink("/proc/self
 // In a new child, before exec: above ordinary work where allowed (root or CAP_SYS_NICE), so other
 // processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. With
 // autogroup scheduling (Linux's default), nice acts only inside a session: the node has a session
-// (autogroup) of its own, here set to kNodeNice. Without the right, it stays at 0.
-void raise_priority() {
+// (autogroup) of its own, here set to `nice`. Without the right, it stays at 0.
+void raise_priority(int nice) {
   std::FILE* group = std::fopen("/proc/self/autogroup", "w");
   if (group != nullptr) {
-    std::fprintf(group, "%d", kNodeNice);
+    std::fprintf(group, "%d", nice);
     std::fclose(group);
   }
-  setpriority(PRIO_PROCESS, 0, kNodeNice);
+  setpriority(PRIO_PROCESS, 0, nice);
 }
 
 // A lockstep node has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it
 // starved the real-time runs beside it (a board-sim 200 ms without frames, a plant without
-// commands), so it keeps the normal priority. Every node gets a session of its own: the launcher
+// commands), so it takes kLockstepNodeNice. Every node gets a session of its own: the launcher
 // stops its children itself, so they need not share its terminal's signals.
 pid_t spawn(const std::string& exe, const Child& c) {
   std::vector<char*> argv;
@@ -132,7 +132,7 @@ pid_t spawn(const std::string& exe, const Child& c) {
   const pid_t pid = fork();
   if (pid == 0) {
     setsid();
-    if (c.on_wall_clock) raise_priority();
+    raise_priority(c.on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice);
     execv(exe.c_str(), argv.data());
     _exit(127);
   }

@@ -12,10 +12,10 @@
 
 namespace heli {
 
-void favour_node_process() {
+void favour_node_process(int nice) {
   errno = 0;
-  const int nice = getpriority(PRIO_PROCESS, 0);
-  if (nice == 0 && errno == 0) setpriority(PRIO_PROCESS, 0, kNodeNice);  // refused without the right: stays 0
+  const int given = getpriority(PRIO_PROCESS, 0);
+  if (given == 0 && errno == 0) setpriority(PRIO_PROCESS, 0, nice);  // refused without the right: stays 0
 }
 
 int online_cpus() { return int(sysconf(_SC_NPROCESSORS_ONLN)); }

@@ -27,14 +27,18 @@ struct RealtimeOutcome {
 };
 RealtimeOutcome apply_realtime(const RealtimeSettings& settings);
 
-// The nice value of heli's nodes where the machine allows it (root or CAP_SYS_NICE), so other
-// work on a busy machine does not starve a loop past its 200 ms timeouts.
+// The nice values of heli's nodes where the machine allows it (root or CAP_SYS_NICE). A loop on
+// the wall clock comes first, so other work on a busy machine does not starve it past its 200 ms
+// timeouts. A lockstep node has no deadline but runs flat out: it comes below the real-time loops
+// (at their level it starved one beside it) and above ordinary work (at 0, beside two CPU hogs,
+// it went without CPU for seconds and its heartbeat lapsed).
 constexpr int kNodeNice = -10;
+constexpr int kLockstepNodeNice = -5;
 
-// A node process started at the default nice value (0) takes kNodeNice if it may; one started
-// with `nice` keeps what it was given. It acts within the process's session (autogroup): heli
-// sim gives each of its nodes a session of its own at kNodeNice as well.
-void favour_node_process();
+// A node process started at the default nice value (0) takes `nice` if it may; one started with
+// `nice` keeps what it was given. It acts within the process's session (autogroup): heli sim
+// gives each of its nodes a session of its own at that value as well.
+void favour_node_process(int nice);
 
 // The slots of a loop that runs at a fixed period of wall-clock time (seconds on the clock of
 // wall_seconds()). A loop that fell more than a period behind (it was frozen, or the machine
