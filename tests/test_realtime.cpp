@@ -1,6 +1,7 @@
-// Real-time scheduling of the loop's nodes (realtime.*, --rt-priority, --cpu): CPU lists, the loop clock, the
-// scheduler a process really gets, a real-time run whose nodes say they run SCHED_FIFO with
-// locked memory, and bad lists and priorities refused before anything starts.
+// Real-time scheduling of the loop's nodes (realtime.*, --rt-priority, --cpu): CPU lists, the loop
+// clock and stall watch, the scheduler a process really gets, the nice values of real-time and
+// lockstep nodes, a real-time run whose nodes say they run SCHED_FIFO with locked memory, and bad
+// lists and priorities refused before anything starts.
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -89,9 +90,9 @@ std::set<int> nice_of(pid_t pid) {
   return values;
 }
 
-// A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may; one started
-// with `nice -n 3` (here: the test's own nice, inherited) keeps it.
-// A lockstep node has no deadline: it comes below a real-time loop beside it (-5, not -10).
+// A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs
+// lockstep (no deadline: below a real-time loop beside it); one started with `nice -n 3` (here:
+// the test's own nice, inherited) keeps it.
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));
