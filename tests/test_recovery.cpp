@@ -274,7 +274,12 @@ TEST(Recovery, TwoPrimaryControllersAreReported) {
   Process estimator({"estimator", "--config", config}, dir, "estimator");
   Process first({"controller", "--config", config}, dir, "first");
   Process second({"controller", "--config", config}, dir, "second");
-  Process plant({"plant", "--config", config, "--lockstep", "--duration", "3", "--wait-for", "estimator,controller"}, dir,
+  // Both on the domain before the flight, and a flight long enough for them to see each other: the
+  // plant waits for one controller, and a lockstep flight of 3 s was once over 0.2 s after the
+  // second one had joined.
+  ASSERT_TRUE(test::when_logged(first, "info: DDS domain", 60)) << first.err();
+  ASSERT_TRUE(test::when_logged(second, "info: DDS domain", 60)) << second.err();
+  Process plant({"plant", "--config", config, "--lockstep", "--duration", "10", "--wait-for", "estimator,controller"}, dir,
                 "plant");
   ASSERT_TRUE(plant.wait(30));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
