@@ -27,6 +27,7 @@ using Schedule = std::function<MotorSignals(int)>;
 struct Errors {
   double theta = 0, psi = 0;              // max |Bullet - RK4| over the run, rad
   double theta_range = 0, psi_range = 0;  // max |angle| of the reference, rad
+  long long world_steps = 0;              // steps through Bullet's world (near a pitch stop)
 };
 
 Errors compare(const RigParameters& p, const RigOptions& opt, const Schedule& u) {
@@ -45,6 +46,7 @@ Errors compare(const RigParameters& p, const RigOptions& opt, const Schedule& u)
     e.theta_range = std::max(e.theta_range, std::abs(ref.theta));
     e.psi_range = std::max(e.psi_range, std::abs(ref.psi));
   }
+  e.world_steps = rig.world_steps();
   std::printf("  dt=%g s: max |theta err| = %.3e rad, max |psi err| = %.3e rad "
               "(reference reaches |theta| %.3f, |psi| %.3f rad)\n",
               opt.physics_step, e.theta, e.psi, e.theta_range, e.psi_range);
@@ -119,6 +121,9 @@ TEST(BulletRig, MatchesRk4OnVaryingInputs) {
   const Errors coarse = compare(p, coarse_opt, u);
   const Errors fine = compare(p, fine_opt, u);
   ASSERT_LT(coarse.theta_range, 0.9 * coarse_opt.pitch_stop) << "sequence hits the stops";
+  // Clear of the stops, every step is the multibody's own: this comparison checks that path.
+  EXPECT_EQ(coarse.world_steps, 0);
+  EXPECT_EQ(fine.world_steps, 0);
   EXPECT_GT(coarse.theta_range, 0.1);  // both axes really swing
   EXPECT_GT(coarse.psi_range, 0.1);
   EXPECT_LT(coarse.theta, kThetaTol);
@@ -137,18 +142,23 @@ TEST(BulletRig, TrimHoldsStill) {
   EXPECT_LT(std::abs(s.psi), 1e-6);
 }
 
-// Max and min theta over a run with constant inputs.
-std::pair<double, double> theta_extremes(const RigOptions& opt, const MotorSignals& u,
-                                         double duration) {
-  BulletRig rig(RigParameters{}, opt, RigState{});
+// Max and min theta over a run with constant inputs, and the steps that went through the world.
+struct Extremes {
   double lo = 0, hi = 0;
+  long long world_steps = 0;
+};
+
+Extremes theta_extremes(const RigOptions& opt, const MotorSignals& u, double duration) {
+  BulletRig rig(RigParameters{}, opt, RigState{});
+  Extremes e;
   const long long n = std::llround(duration / opt.physics_step);
   for (long long i = 0; i < n; ++i) {
     rig.step(u);
-    lo = std::min(lo, rig.state().theta);
-    hi = std::max(hi, rig.state().theta);
+    e.lo = std::min(e.lo, rig.state().theta);
+    e.hi = std::max(e.hi, rig.state().theta);
   }
-  return {lo, hi};
+  e.world_steps = rig.world_steps();
+  return e;
 }
 
 // Bullet's joint limit is a soft (Baumgarte-corrected) constraint: the link penetrates slightly
@@ -157,22 +167,31 @@ std::pair<double, double> theta_extremes(const RigOptions& opt, const MotorSigna
 // (0.3 deg) covers that with margin; a missing or ignored limit overshoots by radians.
 constexpr double kStopTol = 5e-3;  // rad
 
+// The stops are Bullet's joint-limit constraint, solved in Bullet's world: the steps near a stop
+// go through it, the swing towards the stop does not.
 TEST(BulletRig, PitchStopsHold) {
   const RigOptions opt;
   const double yaw = trim_inputs(RigParameters{}).yaw;
-  const auto up = theta_extremes(opt, {100.0, yaw}, 5.0);
-  std::printf("  100 %%: max theta - stop = %.3e rad\n", up.second - opt.pitch_stop);
-  EXPECT_LE(up.second, opt.pitch_stop + kStopTol);
-  EXPECT_GT(up.second, opt.pitch_stop - kStopTol);  // it did reach the stop
-  const auto down = theta_extremes(opt, {0.0, 0.0}, 5.0);
-  std::printf("  0 %%: -stop - min theta = %.3e rad\n", -opt.pitch_stop - down.first);
-  EXPECT_GE(down.first, -opt.pitch_stop - kStopTol);
-  EXPECT_LT(down.first, -opt.pitch_stop + kStopTol);
+  const long long steps = std::llround(5.0 / opt.physics_step);
+  const Extremes up = theta_extremes(opt, {100.0, yaw}, 5.0);
+  std::printf("  100 %%: max theta - stop = %.3e rad, %lld of %lld steps through the world\n",
+              up.hi - opt.pitch_stop, up.world_steps, steps);
+  EXPECT_LE(up.hi, opt.pitch_stop + kStopTol);
+  EXPECT_GT(up.hi, opt.pitch_stop - kStopTol);  // it did reach the stop
+  EXPECT_GT(up.world_steps, 0);
+  EXPECT_LT(up.world_steps, steps);
+  const Extremes down = theta_extremes(opt, {0.0, 0.0}, 5.0);
+  std::printf("  0 %%: -stop - min theta = %.3e rad, %lld of %lld steps through the world\n",
+              -opt.pitch_stop - down.lo, down.world_steps, steps);
+  EXPECT_GE(down.lo, -opt.pitch_stop - kStopTol);
+  EXPECT_LT(down.lo, -opt.pitch_stop + kStopTol);
+  EXPECT_GT(down.world_steps, 0);
+  EXPECT_LT(down.world_steps, steps);
 
   RigOptions free = opt;
   free.pitch_stops = false;
-  EXPECT_GT(theta_extremes(free, {100.0, yaw}, 5.0).second, opt.pitch_stop + 0.1);
-  EXPECT_LT(theta_extremes(free, {0.0, 0.0}, 5.0).first, -opt.pitch_stop - 0.1);
+  EXPECT_GT(theta_extremes(free, {100.0, yaw}, 5.0).hi, opt.pitch_stop + 0.1);
+  EXPECT_LT(theta_extremes(free, {0.0, 0.0}, 5.0).lo, -opt.pitch_stop - 0.1);
 }
 
 TEST(BulletRig, InvalidOptionsThrow) {

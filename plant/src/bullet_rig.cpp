@@ -28,6 +28,9 @@ constexpr int kColliderMask = 0;
 constexpr double kColliderRadius = 1e-3;  // m
 // Pitch link inertia about x and z (see the constructor): tiny but positive.
 constexpr double kTinyInertia = 1e-9;  // kg.m^2
+// A step is clear of the pitch stops when the gap to either stop exceeds twice the step's travel
+// plus this margin; the joint limit acts only once the travel would close the gap.
+constexpr double kStopMargin = 1e-3;  // rad
 }  // namespace
 
 struct BulletRig::Impl {
@@ -35,6 +38,7 @@ struct BulletRig::Impl {
   TorqueGains gains;
   RigOptions options;
   long long steps = 0;
+  long long world_steps = 0;
 
   // Declaration order = construction order; the destructor unhooks everything from the world
   // before the members are destroyed in reverse order.
@@ -47,6 +51,13 @@ struct BulletRig::Impl {
   std::unique_ptr<btSphereShape> collider_shape;
   std::unique_ptr<btMultiBodyLinkCollider> colliders[2];
   std::unique_ptr<btMultiBodyJointLimitConstraint> pitch_limit;
+  // Bullet's articulated-body scratch, reused by every step.
+  btAlignedObjectArray<btScalar> scratch_r;
+  btAlignedObjectArray<btVector3> scratch_v;
+  btAlignedObjectArray<btMatrix3x3> scratch_m;
+
+  bool step_clear_of_stops(double pitch_torque, double yaw_torque);
+  bool clear_of_stops() const;
 
   ~Impl() {
     if (!world) return;
@@ -140,6 +151,11 @@ BulletRig::BulletRig(const RigParameters& params, const RigOptions& options,
   btAlignedObjectArray<btVector3> local_origin;
   r.body->updateCollisionObjectWorldTransforms(world_to_local, local_origin);
 
+  // Ample for the articulated-body algorithm on two links, so that no step allocates.
+  constexpr int kScratch = 64;
+  r.scratch_r.reserve(kScratch);
+  r.scratch_v.reserve(kScratch);
+  r.scratch_m.reserve(kScratch);
   if (options.pitch_stops) {
     r.pitch_limit = std::make_unique<btMultiBodyJointLimitConstraint>(
         r.body.get(), kPitchLink, -options.pitch_stop, options.pitch_stop);
@@ -155,16 +171,56 @@ void BulletRig::step(const MotorSignals& u) {
   // Motor torques and viscous friction of eqs (1)-(2) as joint torques (Bullet ignores
   // m_jointDamping). Thrust as a real force at the lever arm would make the yaw torque scale
   // with cos(theta), which the paper's constant kyy does not. Gravity is Bullet's own, on the
-  // offset centre of mass; Bullet clears these torques after every stepSimulation.
+  // offset centre of mass.
   const double pitch_torque =
       k.kpp * u.pitch + k.kpy * u.yaw - r.params.B_p * r.body->getJointVel(kPitchLink);
   const double yaw_torque =
       k.kyy * u.yaw + k.kyp * u.pitch - r.params.B_y * r.body->getJointVel(kYawLink);
+  ++r.steps;
+  if (r.step_clear_of_stops(pitch_torque, yaw_torque)) return;
   r.body->addJointTorque(kPitchLink, pitch_torque);
   r.body->addJointTorque(kYawLink, yaw_torque);
   // maxSubSteps = 0: exactly one step of physics_step (the default would use 1/60 s sub-steps).
+  // Bullet clears the torques after every stepSimulation.
   r.world->stepSimulation(r.options.physics_step, 0);
-  ++r.steps;
+  ++r.world_steps;
+}
+
+// The step btMultiBodyDynamicsWorld::stepSimulation runs for this body (gravity on every link,
+// the articulated-body velocity update, the position update), without the world's collision,
+// island and constraint-solver passes, which are most of a step's cost. Those passes change
+// nothing while the pitch stops cannot act: the joint limit's impulse is zero unless the step's
+// travel would close the gap to a stop. Returns false, with the body as it was, when the step
+// needs the world.
+bool BulletRig::Impl::step_clear_of_stops(double pitch_torque, double yaw_torque) {
+  btMultiBody& b = *body;
+  const double theta_dot = b.getJointVel(kPitchLink);
+  const double psi_dot = b.getJointVel(kYawLink);
+  b.addJointTorque(kPitchLink, pitch_torque);
+  b.addJointTorque(kYawLink, yaw_torque);
+  const btVector3 g = world->getGravity();
+  b.addBaseForce(g * b.getBaseMass());
+  for (int link : {kYawLink, kPitchLink}) b.addLinkForce(link, g * b.getLinkMass(link));
+  const btContactSolverInfo& info = world->getSolverInfo();
+  b.computeAccelerationsArticulatedBodyAlgorithmMultiDof(options.physics_step, scratch_r, scratch_v, scratch_m,
+                                                         /*isConstraintPass=*/false, info.m_jointFeedbackInWorldSpace,
+                                                         info.m_jointFeedbackInJointFrame);
+  b.clearForcesAndTorques();
+  if (!clear_of_stops()) {
+    b.setJointVel(kPitchLink, theta_dot);
+    b.setJointVel(kYawLink, psi_dot);
+    return false;
+  }
+  b.stepPositionsMultiDof(options.physics_step);
+  return true;
+}
+
+// With the velocity the step will travel at.
+bool BulletRig::Impl::clear_of_stops() const {
+  if (!options.pitch_stops) return true;
+  const double theta = body->getJointPos(kPitchLink);
+  const double travel = std::abs(body->getJointVel(kPitchLink)) * options.physics_step;
+  return options.pitch_stop - std::abs(theta) > 2 * travel + kStopMargin;
 }
 
 void BulletRig::advance(const MotorSignals& u, double duration) {
@@ -180,6 +236,8 @@ RigState BulletRig::state() const {
   return {b.getJointPos(kPitchLink), b.getJointPos(kYawLink), b.getJointVel(kPitchLink),
           b.getJointVel(kYawLink)};
 }
+
+long long BulletRig::world_steps() const { return impl_->world_steps; }
 
 double BulletRig::time() const {
   // A step count times the step, so no rounding accumulates.

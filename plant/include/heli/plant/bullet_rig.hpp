@@ -18,7 +18,8 @@ struct RigOptions {
 // A yaw link (revolute about +z) carrying a pitch link (revolute about -y, so +theta is nose-up)
 // whose centre of mass sits l_cm ahead of the pitch axis. Motor torques of eqs (1)-(2) and the
 // viscous friction are joint torques; gravity acts on the offset centre of mass; the pitch stops
-// are a joint-limit constraint.
+// are a joint-limit constraint. Bullet's world (and its constraint solver) steps the rig only
+// near the stops; elsewhere the multibody is stepped directly, with the same result.
 class BulletRig {
  public:
   // Throws std::invalid_argument for bad options or an initial theta outside the stops, and
@@ -32,6 +33,7 @@ class BulletRig {
   void advance(const MotorSignals& u, double duration);   // round(duration/physics_step) steps
   RigState state() const;  // theta, psi, theta_dot, psi_dot read from the joints
   double time() const;     // simulated seconds since construction
+  long long world_steps() const;  // steps near the pitch stops, through Bullet's world
 
  private:
   struct Impl;
