@@ -2,11 +2,15 @@
 // the nonlinear plant), in both modes; an unplugged UART and a killed controller end in the
 // board's failsafe within the 200 ms link timeout, and the gateway reconnects; commands lost
 // before the gateway are flown on the plan of the command before.
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <regex>
 
 #include "heli/monitor/csv_table.hpp"
@@ -96,6 +100,19 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   const pid_t board = child_with_role(sim.pid(), "board-sim");
   ASSERT_GT(board, 0);
   kill(board, SIGUSR1);
+  // Unplugged, the board's device path is gone, as a USB board's device node is: the freed
+  // /dev/pts number goes to the next pseudo-terminal opened (here, ours), and the gateway
+  // reconnecting through a link left behind would talk to that one (another test's board did).
+  ASSERT_TRUE(test::when_logged(sim, "UART unplugged for 1 s", 30)) << sim.err();
+  const int other = posix_openpt(O_RDWR | O_NOCTTY);
+  ASSERT_GE(other, 0);
+  ASSERT_EQ(grantpt(other), 0);
+  ASSERT_EQ(unlockpt(other), 0);
+  const std::string other_path = ptsname(other);
+  std::error_code gone;
+  const std::filesystem::path reached = std::filesystem::canonical(dir + "/run/board.pty", gone);
+  EXPECT_TRUE(gone || reached != other_path) << "the unplugged board's link leads to another pseudo-terminal, " << other_path;
+  close(other);
   ASSERT_TRUE(sim.wait(60));
   // Samples were flown with the motors off: the run says where and exits with its own code.
   ASSERT_EQ(sim.exit_code(), 16) << sim.err();

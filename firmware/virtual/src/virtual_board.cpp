@@ -56,10 +56,14 @@ class HandInput {
   std::vector<std::string> lines_;
 };
 
-// The master side of a pseudo-terminal, in raw mode, non-blocking.
+// The master side of a pseudo-terminal, in raw mode, non-blocking, and its link (the board's
+// device path). Closing it removes the link, as unplugging a USB board removes its device node:
+// the freed /dev/pts number goes to the next pseudo-terminal opened on the machine, and a gateway
+// reconnecting through a link left behind would talk to that one.
 class Pty {
  public:
   bool open_new(const std::string& link) {
+    link_ = link;
     fd_ = posix_openpt(O_RDWR | O_NOCTTY | O_NONBLOCK);
     if (fd_ < 0 || grantpt(fd_) != 0 || unlockpt(fd_) != 0) return false;
     path_ = ptsname(fd_);
@@ -76,6 +80,8 @@ class Pty {
     return true;
   }
   void close_it() {
+    std::error_code ec;
+    if (!link_.empty()) std::filesystem::remove(link_, ec);
     if (fd_ >= 0) ::close(fd_);
     fd_ = -1;
   }
@@ -84,7 +90,7 @@ class Pty {
 
  private:
   int fd_ = -1;
-  std::string path_;
+  std::string path_, link_;
 };
 
 class VirtualBoard : public fw::Board {
@@ -227,8 +233,8 @@ int run_board_sim(const Config& config, const BoardSimOptions& options) {
   node.lifecycle.set(topics::NodeStateValue::running, "UART on " + pty.path());
   for (long k = 0; !stop_requested() && (options.duration <= 0 || t <= options.duration + 1e-9); ++k, t = k * Ts) {
     if (g_unplug.exchange(false)) {
-      log->warn("UART unplugged for 1 s at t = {:.2f} s", t);
       pty.close_it();
+      log->warn("UART unplugged for 1 s at t = {:.2f} s", t);
       replug_at = wall_seconds() + 1.0;
     }
     if (replug_at > 0 && wall_seconds() >= replug_at) {
