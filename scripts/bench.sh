@@ -93,7 +93,20 @@ section_lockstep() {
            printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $2, $3, $4 }'
 }
 
-SECTIONS="qp m4 security lockstep"
+# --- One Bullet physics step of the plant: clear of the pitch stops and on a stop -------------
+# bench/bench_plant (Google Benchmark). A lockstep sample is 50 such steps at the default 1 ms.
+section_plant() {
+  run cmake --build "$build" -j"$(nproc)" --target bench_plant
+  local json="$build/bench_plant.json"
+  run "$build/bench/bench_plant" --benchmark_out="$json" --benchmark_out_format=json
+  awk '
+    /"name":/ { clear = index($0, "ClearOfTheStops") > 0; stop = index($0, "OnTheUpperStop") > 0 }
+    /"cpu_time":/ { gsub(/[,"]/, ""); t = $2 / 1000
+      if (clear) printf "| Bullet step clear of the pitch stops (the multibody stepped directly) | %.2f | | | us |\n", t
+      if (stop) printf "| Bullet step on a pitch stop (Bullet world and joint limit) | %.2f | | | us |\n", t }' "$json"
+}
+
+SECTIONS="qp m4 security lockstep plant"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"
