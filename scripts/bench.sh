@@ -67,11 +67,17 @@ section_security() {
   printf 'dds: {domain: 150}\n' > "$work/plain.yaml"
   printf 'dds: {domain: 151, security: {dir: %s}}\n' "$work/keys" > "$work/secured.yaml"
   for kind in plain secured; do
-    run "$heli" sim --realtime --config "$work/$kind.yaml" --scenario "$work/step.yaml" --record "$work/$kind"
-    grep 'measurement -> command at the plant' "$log" | tail -1 | awk -v kind="$kind" '{
+    # A machine too busy for the loop's 200 ms timeouts flies part of the run in failsafe (exit
+    # 16): a slow machine, which the row says, not a failed benchmark.
+    local code=0
+    "$heli" sim --realtime --config "$work/$kind.yaml" --scenario "$work/step.yaml" --record "$work/$kind" >> "$log" 2>&1 ||
+      code=$?
+    [ "$code" -eq 0 ] || [ "$code" -eq 16 ] || { echo "bench.sh: the $kind real-time flight exited $code, see $log" >&2; exit 1; }
+    grep 'measurement -> command at the plant' "$log" | tail -1 | awk -v kind="$kind" -v code="$code" '{
       for (i = 1; i <= NF; ++i) { if ($i == "median") m = $(i + 1); if ($i == "p99") p = $(i + 1); if ($i == "max") x = $(i + 1) }
-      printf "| measurement -> command in real time, %s (3 hops) | %d | %d | %d | us |\n",
-             kind == "plain" ? "unsecured" : "DDS Security (AES-GCM, signed)", m, p, x }'
+      printf "| measurement -> command in real time, %s (3 hops)%s | %d | %d | %d | us |\n",
+             kind == "plain" ? "unsecured" : "DDS Security (AES-GCM, signed)",
+             code == 16 ? " (part flown in failsafe: the machine was too busy)" : "", m, p, x }'
   done
 }
 

@@ -3,7 +3,9 @@
 // the tuning sweep `heli tune`.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 
@@ -175,6 +177,33 @@ TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
     previous = overshoot;
   }
   EXPECT_GT(std::filesystem::file_size(dir + "/tune/tune.png"), 10000u);
+}
+
+// A lockstep flight is a function of its config, however late its samples: a sweep on a busy
+// machine (two flights at once beside CPU hogs) compares flights whose nodes were stalled for
+// hundreds of ms. The estimator stopped for 0.4 s, twice the estimate timeout, must not restart
+// its filter, nor the controller its estimate stream (a sweep's flight once differed from its
+// single run from the sample after such a stall).
+TEST(Tuning, ALockstepFlightIsTheSameThroughANodeStalledPastTheTimeouts) {
+  const CsvTable undisturbed = CsvTable::read(fly(test::make_test_dir("stall-ref"), 182, "") + "/plant_truth.csv");
+  const std::string dir = test::make_test_dir("stall");
+  Process sim({"sim", "--config", domain_config(dir, 183), "--record", dir + "/run"}, dir, "sim");
+  ASSERT_TRUE(test::when_logged(sim, "[plant] info: running:", 60)) << sim.err();
+  const pid_t estimator = test::child_with_role(sim.pid(), "estimator");
+  ASSERT_GT(estimator, 0);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  kill(estimator, SIGSTOP);
+  std::this_thread::sleep_for(std::chrono::milliseconds(400));
+  kill(estimator, SIGCONT);
+  ASSERT_TRUE(sim.wait(180));
+  ASSERT_EQ(sim.exit_code(), 0) << sim.err();
+  const CsvTable stalled = CsvTable::read(dir + "/run/plant_truth.csv");
+  const auto& latency = stalled.column("command_latency");
+  ASSERT_GE(*std::max_element(latency.begin(), latency.end()), 0.35) << "the stall did not fall inside the flight";
+  EXPECT_EQ(stalled.column("theta"), undisturbed.column("theta"));
+  EXPECT_EQ(stalled.column("psi"), undisturbed.column("psi"));
+  EXPECT_EQ(sim.err().find("estimating from measurement k=0"), sim.err().rfind("estimating from measurement k="))
+      << "the estimator re-synchronised after the stall:\n" << sim.err();
 }
 
 TEST(Tuning, BadSpecsGridsAndFilterParametersAreRefusedBeforeAnythingRuns) {

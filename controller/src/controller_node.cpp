@@ -24,7 +24,8 @@ class ControllerNode {
   ControllerNode(const Config& config, const ControllerNodeOptions& options)
       : config_(config),
         options_(options),
-        estimates_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
+        estimates_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts,
+                                             input_timeout(config.estimate_timeout, options.lockstep))),
         role_(options.standby ? Role::standby : Role::primary),
         node_(config.dds, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),

@@ -58,7 +58,8 @@ class EstimatorNode {
       : config_(config),
         options_(options),
         estimator_(config),
-        measurements_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts)),
+        measurements_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts,
+                                                input_timeout(config.estimate_timeout, options.lockstep))),
         node_(config.dds, "estimator"),
         measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
         estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {

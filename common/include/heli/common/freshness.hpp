@@ -26,9 +26,12 @@ class SampleStream {
 
   SampleStream(std::uint32_t max_gap, double silence) : max_gap_(max_gap), silence_(silence) {}
   // A stream of period Ts whose consumer times out after `timeout` s: it accepts gaps of up to
-  // the timeout's samples and re-synchronises after the timeout.
-  static SampleStream for_timeout(double timeout, double Ts) {
-    return {std::uint32_t(std::ceil(timeout / Ts)) + 1, timeout};
+  // the timeout's samples and re-synchronises after `silence` s without an acceptable sample.
+  // On the wall clock that is the timeout itself; in lockstep, where a late sample is not a lost
+  // one, the consumer's lockstep patience (input_timeout): a re-synchronised consumer starts
+  // afresh, and a lockstep flight stalled for 0.3 s on a busy machine flew differently.
+  static SampleStream for_timeout(double timeout, double Ts, double silence) {
+    return {std::uint32_t(std::ceil(timeout / Ts)) + 1, silence};
   }
 
   Verdict admit(std::uint32_t epoch, std::uint32_t k, double now) {
