@@ -2,10 +2,12 @@
 // clock and stall watch, the scheduler a process really gets, the nice values of real-time and
 // lockstep nodes, a real-time run whose nodes say they run SCHED_FIFO with locked memory, and bad
 // lists and priorities refused before anything starts.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <iterator>
@@ -90,23 +92,37 @@ std::set<int> nice_of(pid_t pid) {
   return values;
 }
 
+bool has_terminal() {
+  const int tty = open("/dev/tty", O_RDONLY | O_NOCTTY);
+  if (tty < 0) return false;
+  close(tty);
+  return true;
+}
+
 // A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs
 // lockstep (no deadline: below a real-time loop beside it); one started with `nice -n 3` (here:
-// the test's own nice, inherited) keeps it.
+// the test's own nice, inherited) keeps it. Without a terminal (this test under ctest, or CI) it
+// also takes a session of its own at that nice: in the test's session its nice counted only
+// against the test's own processes, and a lockstep flight beside it starved it.
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));
-  const auto nice_once_started = [&](const std::string& name, const char* mode = "--realtime") {
+  const bool own_session = geteuid() == 0 && !has_terminal();
+  const auto nice_once_started = [&](const std::string& name, const char* mode, int expected) {
     Process plant({"plant", "--domain", domain, mode}, dir, name);
     for (int i = 0; i < 500 && plant.err().find("DDS domain") == std::string::npos; ++i)
       std::this_thread::sleep_for(std::chrono::milliseconds(10));
-    return nice_of(plant.pid());
+    EXPECT_EQ(nice_of(plant.pid()), std::set<int>{expected}) << name << ": every thread";
+    if (!own_session || expected == 3) return;
+    EXPECT_EQ(getsid(plant.pid()), plant.pid()) << name;
+    const std::string group = Process::slurp("/proc/" + std::to_string(plant.pid()) + "/autogroup");
+    EXPECT_NE(group.find("nice " + std::to_string(expected)), std::string::npos) << name << ": " << group;
   };
   ASSERT_EQ(getpriority(PRIO_PROCESS, 0), 0);
-  EXPECT_EQ(nice_once_started("default"), std::set<int>{geteuid() == 0 ? -10 : 0}) << "every thread";
-  EXPECT_EQ(nice_once_started("lockstep", "--lockstep"), std::set<int>{geteuid() == 0 ? -5 : 0});
+  nice_once_started("default", "--realtime", geteuid() == 0 ? -10 : 0);
+  nice_once_started("lockstep", "--lockstep", geteuid() == 0 ? -5 : 0);
   ASSERT_EQ(setpriority(PRIO_PROCESS, 0, 3), 0);
-  EXPECT_EQ(nice_once_started("given"), std::set<int>{3});
+  nice_once_started("given", "--realtime", 3);
   if (geteuid() == 0) setpriority(PRIO_PROCESS, 0, 0);
 }
 

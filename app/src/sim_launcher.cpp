@@ -108,15 +108,10 @@ std::string main_thread_stuck(Child& c, double now) {
 std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
 
 // In a new child, before exec: above ordinary work where allowed (root or CAP_SYS_NICE), so other
-// processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. With
-// autogroup scheduling (Linux's default), nice acts only inside a session: the node has a session
-// (autogroup) of its own, here set to `nice`. Without the right, it stays at 0.
+// processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. The node
+// has a session of its own (set_session_nice says why). Without the right, it stays at 0.
 void raise_priority(int nice) {
-  std::FILE* group = std::fopen("/proc/self/autogroup", "w");
-  if (group != nullptr) {
-    std::fprintf(group, "%d", nice);
-    std::fclose(group);
-  }
+  set_session_nice(nice);
   setpriority(PRIO_PROCESS, 0, nice);
 }
 

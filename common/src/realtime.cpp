@@ -1,5 +1,6 @@
 #include "heli/common/realtime.hpp"
 
+#include <fcntl.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -12,10 +13,28 @@
 
 namespace heli {
 
+void set_session_nice(int nice) {
+  std::FILE* group = std::fopen("/proc/self/autogroup", "w");
+  if (group == nullptr) return;  // no autogroup scheduling: nice alone decides
+  std::fprintf(group, "%d", nice);
+  std::fclose(group);
+}
+
+namespace {
+bool has_terminal() {
+  const int tty = ::open("/dev/tty", O_RDONLY | O_NOCTTY);
+  if (tty < 0) return false;
+  ::close(tty);
+  return true;
+}
+}  // namespace
+
 void favour_node_process(int nice) {
   errno = 0;
   const int given = getpriority(PRIO_PROCESS, 0);
-  if (given == 0 && errno == 0) setpriority(PRIO_PROCESS, 0, nice);  // refused without the right: stays 0
+  if (given != 0 || errno != 0) return;
+  if (setpriority(PRIO_PROCESS, 0, nice) != 0) return;  // refused without the right: stays 0
+  if (getsid(0) == getpid() || (!has_terminal() && setsid() != -1)) set_session_nice(nice);
 }
 
 int online_cpus() { return int(sysconf(_SC_NPROCESSORS_ONLN)); }

@@ -35,9 +35,17 @@ RealtimeOutcome apply_realtime(const RealtimeSettings& settings);
 constexpr int kNodeNice = -10;
 constexpr int kLockstepNodeNice = -5;
 
+// With autogroup scheduling (Linux's default), nice acts only between the processes of one
+// session: the CPU is shared between sessions first, by each session's own nice value. Sets this
+// process's session's nice value (`/proc/self/autogroup`), so call it in a session of its own.
+void set_session_nice(int nice);
+
 // A node process started at the default nice value (0) takes `nice` if it may; one started with
-// `nice` keeps what it was given. It acts within the process's session (autogroup): heli sim
-// gives each of its nodes a session of its own at that value as well.
+// `nice` keeps what it was given. heli sim gives each of its nodes a session of its own at that
+// value. A node started by hand without a terminal (by a test, a script's background job, a
+// service) takes one too: in the session it shares, beside a flight whose nodes each have one, it
+// got a fraction of the CPU whatever its nice (a board-sim fell 866 ms behind real time beside a
+// lockstep sweep). A node with a terminal stays in its session, so that Ctrl-C reaches it.
 void favour_node_process(int nice);
 
 // The slots of a loop that runs at a fixed period of wall-clock time (seconds on the clock of
