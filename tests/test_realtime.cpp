@@ -2,7 +2,6 @@
 // clock and stall watch, the scheduler a process really gets, the nice values of real-time and
 // lockstep nodes, a real-time run whose nodes say they run SCHED_FIFO with locked memory, and bad
 // lists and priorities refused before anything starts.
-#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sched.h>
 #include <sys/mman.h>
@@ -90,13 +89,6 @@ std::set<int> nice_of(pid_t pid) {
     values.insert(std::stoi(field));
   }
   return values;
-}
-
-bool has_terminal() {
-  const int tty = open("/dev/tty", O_RDONLY | O_NOCTTY);
-  if (tty < 0) return false;
-  close(tty);
-  return true;
 }
 
 // A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs

@@ -20,14 +20,12 @@ void set_session_nice(int nice) {
   std::fclose(group);
 }
 
-namespace {
 bool has_terminal() {
   const int tty = ::open("/dev/tty", O_RDONLY | O_NOCTTY);
   if (tty < 0) return false;
   ::close(tty);
   return true;
 }
-}  // namespace
 
 void favour_node_process(int nice) {
   errno = 0;

@@ -42,11 +42,14 @@ void set_session_nice(int nice);
 
 // A node process started at the default nice value (0) takes `nice` if it may; one started with
 // `nice` keeps what it was given. heli sim gives each of its nodes a session of its own at that
-// value. A node started by hand without a terminal (by a test, a script's background job, a
-// service) takes one too: in the session it shares, beside a flight whose nodes each have one, it
+// value. A node started by hand without a terminal (has_terminal(): by a test harness, CI, cron,
+// a service) takes one too: in the session it shares, beside a flight whose nodes each have one, it
 // got a fraction of the CPU whatever its nice (a board-sim fell 866 ms behind real time beside a
 // lockstep sweep). A node with a terminal stays in its session, so that Ctrl-C reaches it.
 void favour_node_process(int nice);
+
+// Whether this process has a controlling terminal (it can open /dev/tty).
+bool has_terminal();
 
 // The slots of a loop that runs at a fixed period of wall-clock time (seconds on the clock of
 // wall_seconds()). A loop that fell more than a period behind (it was frozen, or the machine
