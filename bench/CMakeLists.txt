@@ -15,3 +15,7 @@ target_link_libraries(bare_chain PRIVATE heli_node)
 # One Bullet physics step, clear of the pitch stops and on a stop: build/bench/bench_plant
 add_executable(bench_plant bench_plant.cpp)
 target_link_libraries(bench_plant PRIVATE heli_bullet_rig benchmark::benchmark)
+
+# Heap allocations per process, loaded with LD_PRELOAD (scripts/bench.sh, section allocations)
+add_library(alloc_count SHARED alloc_count.cpp)
+set_target_properties(alloc_count PROPERTIES PREFIX "")

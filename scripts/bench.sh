@@ -112,7 +112,37 @@ section_plant() {
       if (stop) printf "| Bullet step on a pitch stop (Bullet world and joint limit) | %.2f | | | us |\n", t }' "$json"
 }
 
-SECTIONS="qp m4 security lockstep plant"
+# --- Heap allocations per sample of each node, in a lockstep flight (bench/alloc_count) ---------
+# Two flights of the two-step test, 5 s and 60 s, each process counted by an LD_PRELOAD counter:
+# the difference over the 1100 samples between them is what a sample costs, start-up excluded.
+section_allocations() {
+  run cmake --build "$build" -j"$(nproc)" --target heli alloc_count
+  local work="$build/bench_allocations" heli="$build/app/heli"
+  rm -rf "$work" && mkdir -p "$work"
+  printf 'dds: {domain: 178}\n' > "$work/config.yaml"
+  for duration in 5 60; do
+    printf 'duration: %d\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.2, psi: 0}\n' "$duration" \
+      > "$work/$duration.yaml"
+    HELI_ALLOC_LOG="$work/$duration.txt" LD_PRELOAD="$build/bench/alloc_count.so" \
+      run "$heli" sim --config "$work/config.yaml" --scenario "$work/$duration.yaml" --no-plot --record "$work/run$duration"
+  done
+  # "PID COUNT EXE SUBCOMMAND ...": one line per process. The loop's nodes and the recorder; the
+  # launcher's count grows with the samples too, but from reading the recording after the flight.
+  awk '
+    { node = $4 == "monitor" ? "recorder" : $4 }
+    FILENAME ~ /\/5\.txt$/ { short[node] = $2; next }
+    { long[node] = $2 }
+    END {
+      split("plant|estimator|controller|recorder", order, "|")
+      for (i = 1; i <= 4; ++i) {
+        node = order[i]
+        if (!(node in short) || !(node in long)) { printf "bench.sh: no allocation count of the %s\n", node > "/dev/stderr"; exit 1 }
+        printf "| heap allocations per lockstep sample, %s | %.1f | | | allocations |\n", node, (long[node] - short[node]) / 1100
+      }
+    }' "$work/5.txt" "$work/60.txt"
+}
+
+SECTIONS="qp m4 security lockstep plant allocations"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"

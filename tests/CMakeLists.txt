@@ -79,7 +79,7 @@ add_test(NAME discovery_server COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_D
 set_tests_properties(discovery_server PROPERTIES TIMEOUT 300)
 add_test(NAME bench_script COMMAND ${HELI_ISOLATED} ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
 set_tests_properties(bench_script PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir
-  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench.*real time, unsecured.*DDS Security.*lockstep, heli sim with its recorder \\| [1-9].*lockstep round trip, heli sim.*lockstep, bare 3-hop Fast DDS chain \\| [1-9].*lockstep round trip, bare chain.*Bullet step clear of the pitch stops[^|]*\\| [0-9].*Bullet step on a pitch stop[^|]*\\| [0-9]")
+  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench.*real time, unsecured.*DDS Security.*lockstep, heli sim with its recorder \\| [1-9].*lockstep round trip, heli sim.*lockstep, bare 3-hop Fast DDS chain \\| [1-9].*lockstep round trip, bare chain.*Bullet step clear of the pitch stops[^|]*\\| [0-9].*Bullet step on a pitch stop[^|]*\\| [0-9].*heap allocations per lockstep sample, plant \\| [0-9].*sample, estimator \\| [0-9].*sample, controller \\| [0-9].*sample, recorder \\| [0-9]")
 
 # The live terminal view under tmux (send-keys / capture-pane).
 add_test(NAME monitor_live_view_under_tmux COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)
