@@ -1,9 +1,11 @@
 // The baseline of heli's loop: the same 3 hops over Fast DDS (measurement -> estimate -> command,
 // heli's types, QoS and transport), in 3 processes, with nothing done at each hop but to pass the
 // sample on: no filter, no MPC, no physics, no recorder. The "plant" writes measurement k, waits
-// for command k and writes k + 1 (lockstep); it prints the throughput and the round trips, which
-// are what heli sim's lockstep figure and its measurement -> command latency compare to.
-//   bare_chain DOMAIN SAMPLES [reliable|best_effort]     (default reliable, as heli sim lockstep)
+// for command k and writes k + 1: at once (lockstep), or at the next slot of PERIOD s of wall time
+// (real time, as heli sim --realtime at mpc.Ts); it prints the throughput and the round trips,
+// which are what heli sim's lockstep figure and its measurement -> command latency compare to.
+//   bare_chain DOMAIN SAMPLES [reliable|best_effort] [PERIOD]
+//   (default reliable, as heli sim lockstep; PERIOD 0, lockstep; real time: best_effort 0.05)
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -65,7 +67,7 @@ bool answered(Reader<msg::ActuatorCommand>& commands, Waiter& arrived, long k, d
   }
 }
 
-int plant(const DdsSettings& settings, long samples) {
+int plant(const DdsSettings& settings, long samples, double period) {
   Participant dds(settings, "plant");
   Writer<msg::Measurement> measurements = dds.writer<msg::Measurement>();
   Reader<msg::ActuatorCommand> commands = dds.reader<msg::ActuatorCommand>(ReaderHistory::latest);
@@ -86,6 +88,7 @@ int plant(const DdsSettings& settings, long samples) {
   round_trips.reserve(std::size_t(samples));
   const auto started = std::chrono::steady_clock::now();
   for (long k = 1; k <= samples; ++k) {
+    if (period > 0) std::this_thread::sleep_until(started + std::chrono::duration<double>(double(k) * period));
     const auto sent = std::chrono::steady_clock::now();
     measurements.write(measurement(k));
     if (!answered(commands, arrived, k, kSampleTimeout)) {
@@ -114,8 +117,10 @@ pid_t fork_relay(const std::function<int()>& role) {
 int main(int argc, char** argv) {
   const std::string delivery = argc > 3 ? argv[3] : "reliable";
   const long samples = argc > 2 ? std::atol(argv[2]) : 0;
-  if (argc < 3 || argc > 4 || samples < 2 || (delivery != "reliable" && delivery != "best_effort")) {
-    std::fprintf(stderr, "usage: bare_chain DOMAIN SAMPLES(>= 2) [reliable|best_effort]\n");
+  const double period = argc > 4 ? std::atof(argv[4]) : 0;
+  if (argc < 3 || argc > 5 || samples < 2 || (delivery != "reliable" && delivery != "best_effort") ||
+      !(period >= 0 && period <= 1)) {
+    std::fprintf(stderr, "usage: bare_chain DOMAIN SAMPLES(>= 2) [reliable|best_effort] [PERIOD(0..1 s, 0 = lockstep)]\n");
     return 2;
   }
   heli::DdsSettings settings = heli::on_domain(std::atoi(argv[1]));
@@ -123,7 +128,7 @@ int main(int argc, char** argv) {
   using namespace heli;
   const pid_t estimator = fork_relay([&] { return relay<msg::Measurement, msg::StateEstimate>(settings, "estimator"); });
   const pid_t controller = fork_relay([&] { return relay<msg::StateEstimate, msg::ActuatorCommand>(settings, "controller"); });
-  const int status = plant(settings, samples);
+  const int status = plant(settings, samples, period);
   for (pid_t p : {estimator, controller}) kill(p, SIGTERM);
   for (pid_t p : {estimator, controller}) waitpid(p, nullptr, 0);
   return status;

@@ -55,11 +55,12 @@ section_m4() {
     /^stack used: / { printf "| Cortex-M4 stack used by the bench (of %d) | %d | | | bytes |\n", $5, $3 }' "$out"
 }
 
-# --- Encryption: the loop's latency in real time, plain and with DDS Security on ---------------
+# --- Real time: the loop's latency, plain and with DDS Security on, and its bare baseline ---------
 # Two 20 s real-time flights of one step on the same build; the plant measures each
-# measurement -> command round trip (3 hops, each encrypted and signed when secured).
+# measurement -> command round trip (3 hops, each encrypted and signed when secured). Then the
+# bare 3-hop chain (bench/bare_chain) at the same 20 Hz and with the loop's best-effort delivery.
 section_security() {
-  run cmake --build "$build" -j"$(nproc)" --target heli
+  run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
   local work="$build/bench_security" heli="$build/app/heli"
   rm -rf "$work" && mkdir -p "$work"
   run "$heli" keys init "$work/keys"
@@ -79,6 +80,9 @@ section_security() {
              kind == "plain" ? "unsecured" : "DDS Security (AES-GCM, signed)",
              code == 16 ? " (part flown in failsafe: the machine was too busy)" : "", m, p, x }'
   done
+  run "$build/bench/bare_chain" 152 401 best_effort 0.05
+  grep '^bare chain:' "$log" | tail -1 | sed -E 's/.*round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3/' |
+    awk '{ printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz | %d | %d | %d | us |\n", $1, $2, $3 }'
 }
 
 # --- Lockstep: heli sim (recorder on) against its baseline, the bare 3-hop chain, in one run -----
