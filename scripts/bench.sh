@@ -59,7 +59,7 @@ section_m4() {
 # Two 20 s real-time flights of one step on the same build; the plant measures each
 # measurement -> command round trip (3 hops, each encrypted and signed when secured). Then the
 # bare 3-hop chain (bench/bare_chain) at the same 20 Hz and with the loop's best-effort delivery.
-section_security() {
+section_realtime() {
   run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
   local work="$build/bench_security" heli="$build/app/heli"
   rm -rf "$work" && mkdir -p "$work"
@@ -146,7 +146,7 @@ section_allocations() {
     }' "$work/5.txt" "$work/60.txt"
 }
 
-SECTIONS="qp m4 security lockstep plant allocations"
+SECTIONS="qp m4 realtime lockstep plant allocations"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"
