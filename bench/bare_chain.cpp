@@ -86,22 +86,33 @@ int plant(const DdsSettings& settings, long samples, double period) {
   }
   std::vector<double> round_trips;
   round_trips.reserve(std::size_t(samples));
+  long lost = 0;  // real time: samples whose command did not come within their period (best effort)
   const auto started = std::chrono::steady_clock::now();
   for (long k = 1; k <= samples; ++k) {
     if (period > 0) std::this_thread::sleep_until(started + std::chrono::duration<double>(double(k) * period));
     const auto sent = std::chrono::steady_clock::now();
     measurements.write(measurement(k));
-    if (!answered(commands, arrived, k, kSampleTimeout)) {
-      std::fprintf(stderr, "bare_chain: no command for k=%ld within %.0f s\n", k, kSampleTimeout);
-      return 1;
+    if (answered(commands, arrived, k, period > 0 ? period : kSampleTimeout)) {
+      round_trips.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent).count());
+      continue;
     }
-    round_trips.push_back(std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - sent).count());
+    if (period > 0) {
+      ++lost;
+      continue;
+    }
+    std::fprintf(stderr, "bare_chain: no command for k=%ld within %.0f s\n", k, kSampleTimeout);
+    return 1;
+  }
+  if (round_trips.empty()) {
+    std::fprintf(stderr, "bare_chain: no command came, of %ld samples\n", samples);
+    return 1;
   }
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
   std::sort(round_trips.begin(), round_trips.end());
   const auto at = [&](double q) { return round_trips[std::size_t(q * double(round_trips.size() - 1))]; };
-  std::printf("bare chain: %ld samples in %.3f s (%.0f samples/s); round trip median %.0f us, p99 %.0f us, max %.0f us\n",
-              samples, seconds, double(samples) / seconds, at(0.5), at(0.99), round_trips.back());
+  const std::string lost_text = period > 0 ? ", " + std::to_string(lost) + " without their command" : "";
+  std::printf("bare chain: %ld samples in %.3f s (%.0f samples/s%s); round trip median %.0f us, p99 %.0f us, max %.0f us\n",
+              samples, seconds, double(samples) / seconds, lost_text.c_str(), at(0.5), at(0.99), round_trips.back());
   return 0;
 }
 

@@ -81,8 +81,10 @@ section_realtime() {
              code == 16 ? " (part flown in failsafe: the machine was too busy)" : "", m, p, x }'
   done
   run "$build/bench/bare_chain" 152 401 best_effort 0.05
-  grep '^bare chain:' "$log" | tail -1 | sed -E 's/.*round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3/' |
-    awk '{ printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz | %d | %d | %d | us |\n", $1, $2, $3 }'
+  grep '^bare chain:' "$log" | tail -1 |
+    sed -E 's/.*, ([0-9]+) without their command\); round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3 \4/' |
+    awk '{ printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz%s | %d | %d | %d | us |\n",
+                  ($1 > 0 ? " (" $1 " samples without their command)" : ""), $2, $3, $4 }'
 }
 
 # --- Lockstep: heli sim (recorder on) against its baseline, the bare 3-hop chain, in one run -----
