@@ -294,6 +294,15 @@ TEST(ConfigErrors, YamlSyntaxErrorsGiveTheLine) {
   EXPECT_CONTAINS(tab, "line 3");
 }
 
+// A tree without end: showing the value in a message (or any walk of it) recursed until the stack
+// overflowed (a crash). A shared anchor that is not its own container is fine.
+TEST(ConfigErrors, AnAliasInsideItsOwnAnchorIsRefusedWithItsLine) {
+  EXPECT_CONTAINS(config_error("&a [*a]"), "config.yaml: line 1: an alias refers to a node that contains it");
+  EXPECT_CONTAINS(config_error("mpc: {Ts: 0.05}\nplant: &p\n  initial: {theta: *p}\n"), "line 2: an alias refers to a node");
+  EXPECT_CONTAINS(scenario_error("duration: 5\nsetpoints: &s [*s]\n"), "scenario.yaml: line 2: an alias refers to a node that contains it");
+  EXPECT_EQ(parse_config("mpc: {Q: &w [2, 3], R: *w}", "c.yaml").mpc.R[1], 3.0);
+}
+
 // --- errors: ranges (one per rule class) ----------------------------------------------------
 
 struct RangeCase {

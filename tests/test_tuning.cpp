@@ -209,6 +209,7 @@ TEST(Tuning, ALockstepFlightIsTheSameThroughANodeStalledPastTheTimeouts) {
 TEST(Tuning, BadSpecsGridsAndFilterParametersAreRefusedBeforeAnythingRuns) {
   const std::string dir = test::make_test_dir("tune-bad");
   const std::string config = domain_config(dir, 171);
+  const std::string cyclic = test::write_file(dir + "/cyclic.yaml", "- &t {mpc: {R: [2, 2]}, again: *t}\n");
   struct Case { std::vector<std::string> args; const char* names; };
   const Case cases[] = {
       {{"--grid", "R=1,2", "--spec", "rize<=4"}, "'rize' is not a metric"},
@@ -219,6 +220,8 @@ TEST(Tuning, BadSpecsGridsAndFilterParametersAreRefusedBeforeAnythingRuns) {
       {{"--grid", "R=-1"}, "mpc.R = [-1, -1]: r_pitch must be > 0"},
       {{"--grid", "foo=1,2"}, "--grid foo=1,2: 'foo' is not a config key"},
       {{"--grid", "R"}, "--grid R: must be KEY=V1,V2"},
+      {{"--grid", "R="}, "--grid R=: an empty value"},
+      {{"--list", cyclic}, "an alias refers to a node that contains it"},
       {{"--grid", "p=50:60"}, "mpc.prediction_horizon takes one value"},
       {{"--grid", "rise_time=0.01"}, "prefilter.rise_time = [0.01, 0.01]: theta must be 0 or >= 2 mpc.Ts"},
       {{"--grid", "wn=1", "--grid", "rise_time=3"}, "prefilter.rise_time = [3, 3]: theta must be 0 when prefilter.natural_frequency is set"},

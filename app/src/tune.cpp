@@ -20,6 +20,7 @@
 #include <tuple>
 
 #include "heli/config/config.hpp"
+#include "heli/config/yaml_document.hpp"
 #include "heli/monitor/csv_table.hpp"
 #include "run_report.hpp"
 
@@ -95,11 +96,12 @@ YAML::Node grid_value(const std::string& field, const std::string& key, const st
   return pair;
 }
 
+// Every part, empty ones too: "" is one empty part (`--grid R=` names an empty value).
 std::vector<std::string> split(const std::string& text, char by) {
   std::vector<std::string> parts;
   std::stringstream in(text);
   for (std::string part; std::getline(in, part, by);) parts.push_back(part);
-  if (!text.empty() && text.back() == by) parts.emplace_back();
+  if (text.empty() || text.back() == by) parts.emplace_back();
   return parts;
 }
 
@@ -133,8 +135,8 @@ std::vector<Tuning> grid_tunings(const YAML::Node& base, const std::vector<std::
 std::vector<Tuning> list_tunings(const YAML::Node& base, const std::string& path) {
   YAML::Node list;
   try {
-    list = YAML::LoadFile(path);
-  } catch (const YAML::Exception& e) {
+    list = load_yaml_document(read_text_file(path));
+  } catch (const ConfigError& e) {
     throw BadInput("--list " + path + ": " + e.what());
   }
   if (!list.IsSequence() || list.size() == 0)
@@ -388,7 +390,7 @@ int run_tune(const TuneOptions& o) {
     if (!metric(o.sort)) throw BadInput("--sort " + o.sort + ": not a metric (one of " + metric_names() + ")");
     if (o.grid.empty() == o.list_path.empty()) throw BadInput("give the tunings with --grid KEY=V1,V2,... (repeatable) or --list FILE, not both");
     const Config base_config = o.config_path.empty() ? default_config() : load_config(o.config_path);
-    YAML::Node base = o.config_path.empty() ? YAML::Node(YAML::NodeType::Map) : YAML::LoadFile(o.config_path);
+    YAML::Node base = o.config_path.empty() ? YAML::Node(YAML::NodeType::Map) : load_yaml_document(read_text_file(o.config_path));
     if (base.IsNull()) base = YAML::Node(YAML::NodeType::Map);
     std::vector<Tuning> tunings = o.grid.empty() ? list_tunings(base, o.list_path) : grid_tunings(base, o.grid);
     for (Tuning& t : tunings) {

@@ -3,6 +3,7 @@
 // plant.mismatch.*). The cross-key rules are declared once, in rules(). Parsing, validation and
 // describe_config() are all driven by those tables: nothing here is written per key.
 #include "heli/config/config.hpp"
+#include "heli/config/yaml_document.hpp"
 
 #include <arpa/inet.h>
 #include <yaml-cpp/yaml.h>
@@ -707,24 +708,21 @@ std::string check_range(const Param& p, const Ref& r, const Value& v) {
 
 [[noreturn]] void fail(const std::string& message) { throw ConfigError(message); }
 
-YAML::Node load_yaml(const std::string& text) {
-  try {
-    return YAML::Load(text);
-  } catch (const YAML::ParserException& e) {
-    fail("line " + std::to_string(e.mark.line + 1) + ", column " + std::to_string(e.mark.column + 1) +
-         ": YAML syntax error: " + e.msg);
-  } catch (const YAML::Exception& e) {
-    fail(std::string("YAML error: ") + e.what());
-  }
+// The line of the node below `node` (or `node` itself) that is one of `ancestors`, its own
+// container (an alias back up its path), or -1 if there is none.
+int line_of_alias_to_ancestor(const YAML::Node& node, std::vector<YAML::Node>& ancestors) {
+  for (const YAML::Node& a : ancestors)
+    if (a.is(node)) return node.Mark().line + 1;
+  if (!node.IsSequence() && !node.IsMap()) return -1;
+  ancestors.push_back(node);
+  int line = -1;
+  for (auto it = node.begin(); it != node.end() && line < 0; ++it)
+    line = node.IsMap() ? std::max(line_of_alias_to_ancestor(it->first, ancestors), line_of_alias_to_ancestor(it->second, ancestors))
+                        : line_of_alias_to_ancestor(*it, ancestors);
+  ancestors.pop_back();
+  return line;
 }
 
-std::string read_file(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(path + ": cannot read file: " + std::strerror(errno));
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // Edit distance, for "did you mean".
 std::size_t distance(const std::string& a, const std::string& b) {
@@ -858,7 +856,7 @@ void parse_map(const YAML::Node& map, const std::string& prefix, Config& config,
 }
 
 Config parse_config_unprefixed(const std::string& text) {
-  const YAML::Node root = load_yaml(text);
+  const YAML::Node root = load_yaml_document(text);
   Config config = default_config();
   if (root.IsNull()) return config;  // an empty file: the defaults
   if (!root.IsMap()) fail("the document must be a map of sections (model, plant, mpc, ...), not " + shown(root));
@@ -915,7 +913,7 @@ double parse_number(const YAML::Node& node, const std::string& key) {
 }
 
 Scenario parse_scenario_unprefixed(const std::string& text, const Config& config) {
-  const YAML::Node root = load_yaml(text);
+  const YAML::Node root = load_yaml_document(text);
   if (!root.IsMap()) fail("the document must be a map {duration: s, setpoints: [{t, theta, psi}, ...]}, not " + shown(root));
   Scenario s;
   bool has_duration = false, has_setpoints = false;
@@ -978,6 +976,30 @@ Scenario parse_scenario_unprefixed(const std::string& text, const Config& config
 
 }  // namespace
 
+YAML::Node load_yaml_document(const std::string& text) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(text);
+  } catch (const YAML::ParserException& e) {
+    fail("line " + std::to_string(e.mark.line + 1) + ", column " + std::to_string(e.mark.column + 1) +
+         ": YAML syntax error: " + e.msg);
+  } catch (const YAML::Exception& e) {
+    fail(std::string("YAML error: ") + e.what());
+  }
+  std::vector<YAML::Node> ancestors;
+  if (const int line = line_of_alias_to_ancestor(root, ancestors); line > 0)
+    fail("line " + std::to_string(line) + ": an alias refers to a node that contains it (an anchor used inside itself)");
+  return root;
+}
+
+std::string read_text_file(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path + ": cannot read file: " + std::strerror(errno));
+  std::ostringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
 // ---------------------------------------------------------------------------------------------
 
 // ROS 2's domain variable, the domain when neither the config nor --domain names one.
@@ -1007,7 +1029,7 @@ Config parse_config(const std::string& yaml_text, const std::string& origin) {
   }
 }
 
-Config load_config(const std::string& path) { return parse_config(read_file(path), path); }
+Config load_config(const std::string& path) { return parse_config(read_text_file(path), path); }
 
 int key_values(const std::string& key) {
   const Param* p = find_param(key);
@@ -1091,7 +1113,7 @@ Scenario parse_scenario(const std::string& yaml_text, const std::string& origin,
 }
 
 Scenario load_scenario(const std::string& path, const Config& config) {
-  return parse_scenario(read_file(path), path, config);
+  return parse_scenario(read_text_file(path), path, config);
 }
 
 std::string check_setpoint(double theta, double psi, const SetpointLimits& limits) {

@@ -1,0 +1,17 @@
+// A YAML document as heli reads one (a config, a scenario, `heli tune --list`): yaml-cpp's tree,
+// refused with a ConfigError naming the problem when the text is not YAML, or when an alias
+// refers to a node that contains it (`&a [*a]`), a tree without end that every walk of it (a
+// message that shows a value, a copy, a merge) would follow until the stack overflowed.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <string>
+
+namespace heli {
+
+YAML::Node load_yaml_document(const std::string& text);
+// The whole file, or a ConfigError naming it and why it cannot be read.
+std::string read_text_file(const std::string& path);
+
+}  // namespace heli
