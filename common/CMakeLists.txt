@@ -2,6 +2,10 @@
 add_library(heli_step_metrics INTERFACE)
 target_include_directories(heli_step_metrics INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
+# Text from a file, quoted safely in an error message (header-only, no dependencies).
+add_library(heli_message_quote INTERFACE)
+target_include_directories(heli_message_quote INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 # How a node joins DDS (the dds.* keys; header-only, no dependencies: the config fills it).
 add_library(heli_dds_settings INTERFACE)
 target_include_directories(heli_dds_settings INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)

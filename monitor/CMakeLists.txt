@@ -9,7 +9,7 @@ add_custom_command(
 
 add_library(heli_monitor src/csv_format.cpp src/csv_table.cpp src/monitor_node.cpp src/cdr.cpp src/mcap_writer.cpp src/discovery.cpp src/live_view.cpp src/topic_tools.cpp ${HELI_IDL_TEXT_HEADER})
 target_include_directories(heli_monitor PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)
-target_link_libraries(heli_monitor PUBLIC heli_config heli_node PRIVATE heli_protocol)
+target_link_libraries(heli_monitor PUBLIC heli_config heli_node PRIVATE heli_protocol heli_message_quote)
 
 # `heli bridge`: the Foxglove WebSocket server (websocketpp on standalone asio, header-only).
 find_package(nlohmann_json 3 REQUIRED)

@@ -145,6 +145,22 @@ TEST(Check, AGarbledRowIsBadInputNamingItsFileRowAndColumn) {
   EXPECT_NE(p.err().find(dir + "/actuator_command.csv:3: column 4 is '2x7.1', not a number"), std::string::npos) << p.err();
 }
 
+// A binary or garbled cell is quoted with its bytes escaped: it cannot write control sequences
+// (here: clear the screen) to the user's terminal.
+TEST(Check, AGarbledCellIsQuotedWithItsControlBytesEscaped) {
+  const std::string dir = test::make_test_dir("check-binary");
+  std::ofstream(dir + "/config.yaml") << describe_config(default_config());
+  std::ofstream csv(dir + "/actuator_command.csv");
+  write_csv_header(csv, msg::ActuatorCommand{});
+  csv << "1,0,0.05,\x1b[2J\xff,3.5,0,0,0,0,0,0,0,0,27,3.5,0,0,0,0\n";
+  csv.close();
+  Process p({"check", dir}, dir, "check");
+  ASSERT_TRUE(p.wait(30));
+  EXPECT_EQ(p.exit_code(), 2);
+  EXPECT_NE(p.err().find("actuator_command.csv:2: column 4 is '\\x1b[2J\\xff', not a number"), std::string::npos) << p.err();
+  EXPECT_EQ(p.err().find('\x1b'), std::string::npos) << "a raw escape byte reached the terminal";
+}
+
 TEST(Check, AFolderThatIsNoRunIsBadInput) {
   const std::string dir = test::make_test_dir("check-empty");
   Process none({"check", dir}, dir, "none");

@@ -280,6 +280,14 @@ TEST(ConfigErrors, PairsNeedExactlyTwoNumbers) {
   EXPECT_CONTAINS(config_error("mpc: {du_max: [5, x]}"), "mpc.du_max = [5, 'x']: yaw is not a number");
 }
 
+// A value is quoted with its control and non-ASCII bytes escaped, and at most 200 of them.
+TEST(ConfigErrors, AValueIsQuotedWithItsControlBytesEscaped) {
+  const std::string e = config_error("estimator: {kind: \"\\e[2Jred\"}");
+  EXPECT_CONTAINS(e, "estimator.kind = '\\x1b[2Jred': must be one of");
+  EXPECT_EQ(e.find('\x1b'), std::string::npos) << e;
+  EXPECT_CONTAINS(config_error("estimator: {kind: " + std::string(300, 'k') + "}"), "k'... (300 bytes): must be one of");
+}
+
 TEST(ConfigErrors, BoolsAndChoices) {
   EXPECT_CONTAINS(config_error("plant: {pitch_stops: 1}"), "plant.pitch_stops = 1: not a bool");
   EXPECT_CONTAINS(config_error("estimator: {kind: kf}"), "estimator.kind = 'kf': must be one of derivative_filter, kalman");

@@ -3,7 +3,6 @@
 // plant.mismatch.*). The cross-key rules are declared once, in rules(). Parsing, validation and
 // describe_config() are all driven by those tables: nothing here is written per key.
 #include "heli/config/config.hpp"
-#include "heli/config/yaml_document.hpp"
 
 #include <arpa/inet.h>
 #include <yaml-cpp/yaml.h>
@@ -23,6 +22,8 @@
 #include <type_traits>
 #include <utility>
 
+#include "heli/common/message_quote.hpp"
+#include "heli/config/yaml_document.hpp"
 #include "heli/controller/setpoint_schedule.hpp"
 
 namespace heli {
@@ -111,7 +112,7 @@ std::string shown(const YAML::Node& node) {
     case YAML::NodeType::Undefined:
       return "(empty)";
     case YAML::NodeType::Scalar:
-      return looks_numeric(node.Scalar()) ? node.Scalar() : "'" + node.Scalar() + "'";
+      return looks_numeric(node.Scalar()) ? node.Scalar() : message_quote(node.Scalar());
     case YAML::NodeType::Sequence: {
       std::string s = "[";
       for (std::size_t i = 0; i < node.size(); ++i) s += (i ? ", " : "") + shown(node[i]);

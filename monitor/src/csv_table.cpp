@@ -7,6 +7,8 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "heli/common/message_quote.hpp"
+
 namespace heli {
 
 namespace {
@@ -17,8 +19,8 @@ double number(std::string_view cell, const std::string& path, std::size_t row, s
   double x = 0;
   const auto [end, error] = std::from_chars(cell.data(), cell.data() + cell.size(), x);
   if (cell.empty() || error != std::errc{} || end != cell.data() + cell.size())
-    throw std::runtime_error(path + ":" + std::to_string(row) + ": column " + std::to_string(column) + " is '" +
-                             std::string(cell) + "', not a number");
+    throw std::runtime_error(path + ":" + std::to_string(row) + ": column " + std::to_string(column) + " is " +
+                             message_quote(cell) + ", not a number");
   return x;
 }
 
