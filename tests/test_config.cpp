@@ -303,12 +303,21 @@ TEST(ConfigErrors, YamlSyntaxErrorsGiveTheLine) {
 }
 
 // A tree without end: showing the value in a message (or any walk of it) recursed until the stack
-// overflowed (a crash). A shared anchor that is not its own container is fine.
+// overflowed (a crash). A shared anchor that is not its own container is fine; aliases that
+// expand the document beyond reason are refused too.
 TEST(ConfigErrors, AnAliasInsideItsOwnAnchorIsRefusedWithItsLine) {
   EXPECT_CONTAINS(config_error("&a [*a]"), "config.yaml: line 1: an alias refers to a node that contains it");
   EXPECT_CONTAINS(config_error("mpc: {Ts: 0.05}\nplant: &p\n  initial: {theta: *p}\n"), "line 2: an alias refers to a node");
   EXPECT_CONTAINS(scenario_error("duration: 5\nsetpoints: &s [*s]\n"), "scenario.yaml: line 2: an alias refers to a node that contains it");
   EXPECT_EQ(parse_config("mpc: {Q: &w [2, 3], R: *w}", "c.yaml").mpc.R[1], 3.0);
+  // Aliases of aliases: 10^9 nodes from 9 lines, which every walk of it would visit.
+  std::string laughs = "a: &a [x, x, x, x, x, x, x, x, x, x]\n";
+  for (char c = 'b'; c <= 'i'; ++c) {
+    laughs += std::string(1, c) + ": &" + c + " [";
+    for (int i = 0; i < 10; ++i) laughs += std::string(i ? ", *" : "*") + char(c - 1);
+    laughs += "]\n";
+  }
+  EXPECT_CONTAINS(config_error(laughs), "its aliases expand it to more than 100000 nodes");
 }
 
 // --- errors: ranges (one per rule class) ----------------------------------------------------

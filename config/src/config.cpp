@@ -709,21 +709,36 @@ std::string check_range(const Param& p, const Ref& r, const Value& v) {
 
 [[noreturn]] void fail(const std::string& message) { throw ConfigError(message); }
 
-// The line of the node below `node` (or `node` itself) that is one of `ancestors`, its own
-// container (an alias back up its path), or -1 if there is none.
-int line_of_alias_to_ancestor(const YAML::Node& node, std::vector<YAML::Node>& ancestors) {
-  for (const YAML::Node& a : ancestors)
-    if (a.is(node)) return node.Mark().line + 1;
-  if (!node.IsSequence() && !node.IsMap()) return -1;
-  ancestors.push_back(node);
-  int line = -1;
-  for (auto it = node.begin(); it != node.end() && line < 0; ++it)
-    line = node.IsMap() ? std::max(line_of_alias_to_ancestor(it->first, ancestors), line_of_alias_to_ancestor(it->second, ancestors))
-                        : line_of_alias_to_ancestor(*it, ancestors);
-  ancestors.pop_back();
-  return line;
-}
+// A walk of a YAML document as its readers walk it, following every alias. It never ends if an
+// alias refers to one of its own containers, and it takes exponential time through aliases of
+// aliases of lists (the "billion laughs"): either makes the document unreadable.
+struct AliasWalk {
+  static constexpr std::size_t kMaxNodes = 100000;  // a config has a few hundred
+  std::vector<YAML::Node> ancestors;
+  std::size_t nodes = 0;
+  int line = -1;  // of the node where the walk stopped
+  const char* why = nullptr;
 
+  bool stop(const YAML::Node& node, const char* reason) {
+    line = node.Mark().line + 1;
+    why = reason;
+    return false;
+  }
+
+  // False once the document is found unreadable.
+  bool visit(const YAML::Node& node) {
+    for (const YAML::Node& a : ancestors)
+      if (a.is(node)) return stop(node, "an alias refers to a node that contains it (an anchor used inside itself)");
+    if (++nodes > kMaxNodes) return stop(node, "its aliases expand it to more than 100000 nodes");
+    if (!node.IsSequence() && !node.IsMap()) return true;
+    ancestors.push_back(node);
+    bool ok = true;
+    for (auto it = node.begin(); it != node.end() && ok; ++it)
+      ok = node.IsMap() ? visit(it->first) && visit(it->second) : visit(*it);
+    ancestors.pop_back();
+    return ok;
+  }
+};
 
 // Edit distance, for "did you mean".
 std::size_t distance(const std::string& a, const std::string& b) {
@@ -987,9 +1002,8 @@ YAML::Node load_yaml_document(const std::string& text) {
   } catch (const YAML::Exception& e) {
     fail(std::string("YAML error: ") + e.what());
   }
-  std::vector<YAML::Node> ancestors;
-  if (const int line = line_of_alias_to_ancestor(root, ancestors); line > 0)
-    fail("line " + std::to_string(line) + ": an alias refers to a node that contains it (an anchor used inside itself)");
+  AliasWalk walk;
+  if (!walk.visit(root)) fail("line " + std::to_string(walk.line) + ": " + walk.why);
   return root;
 }
 
