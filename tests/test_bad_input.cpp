@@ -175,6 +175,7 @@ std::vector<Case> cases() {
       {"cli", {"bridge", "--bind", "999.1.1.1", "--domain", d}, 2, "--bind 999.1.1.1: not a numeric IPv4 or IPv6 address"},
       {"cli", {"sim", "--record", "/proc/heli-run", "--domain", d}, 2, "--record /proc/heli-run: cannot create the folder"},
       {"cli", {"monitor", "--record", "/proc/heli-run/run.mcap", "--quiet", "--domain", d}, 2, "cannot create the folder /proc/heli-run"},
+      {"cli", {"monitor", "--record", "@nothing.mcap", "--quiet", "--domain", d}, 2, "nothing.mcap: already holds a recording"},
       {"cli", {"monitor", "--wait-for-topics", "measurement,bogus", "--quiet", "--domain", d}, 2, "'bogus' is not a heli topic"},
       // Configuration: the file, the key, the value and the rule.
       {"config", {"sim", "--config", "@syntax.yaml", "--domain", d}, 2, "@syntax.yaml: line 2"},

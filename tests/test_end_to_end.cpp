@@ -111,6 +111,30 @@ TEST(EndToEnd, ABadConfigExitsNonZeroNamingTheKeyBeforeAnyNodeStarts) {
   EXPECT_NE(bad_flag.err().find("excludes"), std::string::npos) << bad_flag.err();
 }
 
+// Running the same command twice must not lose the first flight: a --record folder that holds a
+// recording is refused (exit 2, naming it) and left as it was; --overwrite replaces it.
+TEST(EndToEnd, ARecordFolderThatHoldsARecordingIsRefusedUnlessOverwritten) {
+  const std::string dir = test::make_test_dir("record-twice");
+  const std::string config = domain_config(dir, 177);
+  const std::string scenario = test::write_file(dir + "/short.yaml", "duration: 1\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  const std::string recording = dir + "/run/run.mcap";
+  const auto fly = [&](const std::string& name, const std::vector<std::string>& extra) {
+    std::vector<std::string> args = {"sim", "--config", config, "--scenario", scenario, "--no-plot", "--record", dir + "/run"};
+    args.insert(args.end(), extra.begin(), extra.end());
+    Process sim(args, dir, name);
+    EXPECT_TRUE(sim.wait(90)) << name;
+    return std::make_pair(sim.exit_code(), sim.err());
+  };
+  ASSERT_EQ(fly("first", {}).first, 0);
+  const auto written = std::filesystem::last_write_time(recording);
+  const auto [code, err] = fly("again", {});
+  EXPECT_EQ(code, 2);
+  EXPECT_NE(err.find("--record " + dir + "/run: already holds a recording"), std::string::npos) << err;
+  EXPECT_EQ(std::filesystem::last_write_time(recording), written) << "the first recording was touched";
+  EXPECT_EQ(fly("overwrite", {"--overwrite"}).first, 0);
+  EXPECT_NE(std::filesystem::last_write_time(recording), written) << "--overwrite did not record";
+}
+
 TEST(EndToEnd, ASetpointSentByHandIsTrackedAndABadOneRejected) {
   const std::string dir = test::make_test_dir("setpoint");
   const std::string config = domain_config(dir, 43);

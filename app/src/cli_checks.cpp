@@ -35,14 +35,20 @@ CLI::Validator cpu_list() {
       "LIST");
 }
 
-std::string record_folder_problem(const std::string& path) {
+std::string record_folder_problem(const std::string& path, bool overwrite) {
+  if (path.empty()) return "";  // no recording, or heli sim's new heli-runs/<date-time>
   std::filesystem::path folder(path);
-  if (folder.extension() == ".mcap") folder = folder.parent_path();
-  if (folder.empty()) return "";
+  const bool one_file = folder.extension() == ".mcap";
+  if (one_file) folder = folder.parent_path();
+  const std::filesystem::path recording = one_file ? std::filesystem::path(path) : folder / "run.mcap";
   std::error_code ec;
-  std::filesystem::create_directories(folder, ec);  // the recorder would create it anyway
-  if (ec) return "cannot create the folder " + folder.string() + ": " + ec.message();
-  if (!std::filesystem::is_directory(folder)) return folder.string() + " is not a folder";
+  if (!folder.empty()) {
+    std::filesystem::create_directories(folder, ec);  // the recorder would create it anyway
+    if (ec) return "cannot create the folder " + folder.string() + ": " + ec.message();
+    if (!std::filesystem::is_directory(folder)) return folder.string() + " is not a folder";
+  }
+  if (!overwrite && std::filesystem::exists(recording, ec))
+    return "already holds a recording (" + recording.string() + "): give another folder, or --overwrite to replace it";
   return "";
 }
 

@@ -15,8 +15,10 @@ CLI::Validator finite_range(double lo, double hi);
 // CPUs of this machine as taskset lists them (--cpu): 0, 0,1 or 0-1.
 CLI::Validator cpu_list();
 
-// A folder to record into (or the folder of FILE.mcap): it must exist or be creatable.
-std::string record_folder_problem(const std::string& path);
+// A folder to record into (or the folder of FILE.mcap): it must exist or be creatable, and hold
+// no recording (run.mcap, or FILE.mcap itself) unless `overwrite`: running the same command twice
+// must not lose the first flight.
+std::string record_folder_problem(const std::string& path, bool overwrite);
 
 // A numeric IPv4 or IPv6 address, or localhost: what heli bridge can listen on.
 std::string bind_address_problem(const std::string& address);

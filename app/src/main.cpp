@@ -158,6 +158,8 @@ int run_command(int argc, char** argv) {
       ->capture_default_str();
   auto* no_plot = sim->add_flag("--no-plot", "do not draw report.png/svg at the end (heli report RUN draws them later; heli tune's runs)");
   sim->add_flag("--standby", sim_options.standby, "start a hot-standby controller beside the primary (it takes over when the primary dies or freezes)");
+  bool sim_overwrite = false;
+  sim->add_flag("--overwrite", sim_overwrite, "record into a --record folder that holds a recording, replacing it (refused without)");
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
@@ -222,6 +224,8 @@ int run_command(int argc, char** argv) {
   monitor->add_flag("--until-finished", monitor_options.until_finished, "exit once the plant has finished its run");
   monitor->add_flag("--append", monitor_options.append,
                     "continue the CSV files of the --record folder (a restarted recorder); MCAP into the first free run-N.mcap");
+  bool monitor_overwrite = false;
+  monitor->add_flag("--overwrite", monitor_overwrite, "record into a --record folder (or FILE.mcap) that holds a recording, replacing it");
   std::string monitor_log_time = "wall";
   monitor->add_option("--log-time", monitor_log_time,
                       "MCAP log times: wall (wall clock at reception, publish time the writer's; default) or sim (the samples' stamps)")
@@ -416,7 +420,7 @@ int run_command(int argc, char** argv) {
         std::cerr << "heli: " << why << "\n";
         return 2;
       }
-      if (const std::string why = heli::record_folder_problem(sim_options.record_dir); !why.empty())
+      if (const std::string why = heli::record_folder_problem(sim_options.record_dir, sim_overwrite); !why.empty())
         return refuse("--record " + sim_options.record_dir, why);
       if (sim_options.rig == heli::Rig::sim && sim_mode == "onboard") {
         std::cerr << "heli: --mode onboard needs a board (--rig virtual or board)\n";
@@ -477,7 +481,8 @@ int run_command(int argc, char** argv) {
       monitor_options.wait_for_topics = split(wait_topics);
       if (const std::string why = heli::unknown_topic(monitor_options.wait_for_topics); !why.empty())
         return refuse("--wait-for-topics " + wait_topics, why);
-      if (const std::string why = heli::record_folder_problem(monitor_options.record_dir); !why.empty())
+      if (const std::string why = heli::record_folder_problem(monitor_options.record_dir, monitor_overwrite || monitor_options.append);
+          !why.empty())
         return refuse("--record " + monitor_options.record_dir, why);
       return heli::run_monitor_node(c, monitor_options);
     }

@@ -227,11 +227,16 @@ void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logg
   stop(children, {}, 5.0, log);
 }
 
+// heli-runs/<date-time>, or <date-time>-2, -3, ... when runs start within the same second: a
+// new folder, so a run never replaces another.
 std::string default_run_dir() {
   const std::time_t now = std::time(nullptr);
   char name[32];
   std::strftime(name, sizeof name, "%Y%m%d-%H%M%S", std::localtime(&now));
-  return std::string("heli-runs/") + name;
+  const std::string base = std::string("heli-runs/") + name;
+  std::string dir = base;
+  for (int n = 2; std::filesystem::exists(dir); ++n) dir = base + "-" + std::to_string(n);
+  return dir;
 }
 
 void write_scenario(const std::string& path, const Scenario& scenario) {
@@ -578,7 +583,10 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       children.push_back({"standby", with({"controller", "--wait-setpoints", "--standby"}, loop), sim_exit::standby_failed});
   }
   children.push_back({"setpoints", with({"scenario"}, {"--scenario", scenario_file}), 13});
-  children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--until-finished", "--wait-for-topics", topics, "--quiet", "--log-time", options.log_time}), 14});
+  // --overwrite: the folder was checked before the launch (heli sim --overwrite replaces it).
+  children.push_back({"recorder", with({"monitor"}, {"--record", dir, "--overwrite", "--until-finished", "--wait-for-topics", topics,
+                                                     "--quiet", "--log-time", options.log_time}),
+                      14});
   if (const std::string why = fault_problem(options); !why.empty()) {
     log->error("{}", why);
     return sim_exit::bad_input;

@@ -249,8 +249,9 @@ struct Run {
 
 pid_t start_sim(const Run& run, const std::string& config_file, const std::string& scenario_file) {
   const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
+  // --overwrite: a sweep into the --out of an earlier one replaces its runs, as its table.
   std::vector<std::string> args = {self, "sim", "--lockstep", "--config", config_file, "--scenario", scenario_file,
-                                   "--record", run.dir + "/run", "--no-plot"};
+                                   "--record", run.dir + "/run", "--no-plot", "--overwrite"};
   std::vector<char*> argv;
   for (std::string& a : args) argv.push_back(a.data());
   argv.push_back(nullptr);
