@@ -408,6 +408,7 @@ const char* action_name(FaultAction a) { return kFaultActions[int(a)]; }
 void restart_recorder_args(std::vector<std::string>& args) {
   const auto wait = std::find(args.begin(), args.end(), "--wait-for-topics");
   if (wait != args.end()) args.erase(wait, wait + 2);
+  args.erase(std::remove(args.begin(), args.end(), "--overwrite"), args.end());  // it continues the recording
   if (args.back() != "--append") args.push_back("--append");
 }
 
