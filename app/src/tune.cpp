@@ -390,8 +390,10 @@ int run_tune(const TuneOptions& o) {
     spec = parse_spec(o.spec);
     if (!metric(o.sort)) throw BadInput("--sort " + o.sort + ": not a metric (one of " + metric_names() + ")");
     if (o.grid.empty() == o.list_path.empty()) throw BadInput("give the tunings with --grid KEY=V1,V2,... (repeatable) or --list FILE, not both");
-    const Config base_config = o.config_path.empty() ? default_config() : load_config(o.config_path);
-    YAML::Node base = o.config_path.empty() ? YAML::Node(YAML::NodeType::Map) : load_yaml_document(read_text_file(o.config_path));
+    // The file read once: checked as a config, and kept as the YAML each tuning overrides.
+    const std::string base_text = o.config_path.empty() ? "" : read_text_file(o.config_path);
+    const Config base_config = o.config_path.empty() ? default_config() : parse_config(base_text, o.config_path);
+    YAML::Node base = o.config_path.empty() ? YAML::Node(YAML::NodeType::Map) : load_yaml_document(base_text);
     if (base.IsNull()) base = YAML::Node(YAML::NodeType::Map);
     std::vector<Tuning> tunings = o.grid.empty() ? list_tunings(base, o.list_path) : grid_tunings(base, o.grid);
     for (Tuning& t : tunings) {

@@ -374,10 +374,7 @@ class MonitorNode {
     mcap_->write_attachment("config.yaml", "application/yaml", describe_config(config_), now, now);
     const std::string scenario = csv_dir_of(options_.record_dir) + "/scenario.yaml";
     if (csv_dir_of(options_.record_dir).empty() || !std::filesystem::exists(scenario)) return;
-    std::ifstream in(scenario);
-    std::stringstream text;
-    text << in.rdbuf();
-    mcap_->write_attachment("scenario.yaml", "application/yaml", text.str(), now, now);
+    mcap_->write_attachment("scenario.yaml", "application/yaml", read_text_file(scenario), now, now);
     scenario_attached_ = true;
   }
 

@@ -64,6 +64,8 @@ class ConfigError : public std::runtime_error {
 
 // Built-in defaults (MODEL.md), validated.
 Config default_config();
+// The whole file (a config, a scenario), or a ConfigError naming it and why it cannot be read.
+std::string read_text_file(const std::string& path);
 // Defaults overridden by a YAML file; throws ConfigError (message starts with the file name).
 Config load_config(const std::string& path);
 // Same, from YAML text (`origin` names it in messages).

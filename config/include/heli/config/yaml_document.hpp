@@ -12,7 +12,5 @@
 namespace heli {
 
 YAML::Node load_yaml_document(const std::string& text);
-// The whole file, or a ConfigError naming it and why it cannot be read.
-std::string read_text_file(const std::string& path);
 
 }  // namespace heli
