@@ -28,6 +28,9 @@ eprosima::fastrtps::Duration_t duration(double seconds) {
   return {whole, static_cast<std::uint32_t>((seconds - whole) * 1e9)};
 }
 
+// s a reader waits before it answers a writer's heartbeat (Fast DDS's default).
+constexpr double kAckDelay = 0.005;
+
 // The parts of writer and reader QoS that must agree (topics.hpp says why).
 template <class Qos>
 void common_qos(Qos& qos, topics::QosClass qos_class, const QosOptions& options, bool data_sharing) {
@@ -358,6 +361,11 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   // of Fast DDS's 3 s. On the loop it is also what a lost datagram costs before the writer
   // resends it, and samples stream there: 25 ms, well inside the 200 ms failsafe window.
   qos.reliable_writer_qos().times.heartbeatPeriod = duration(qos_class == topics::QosClass::loop ? 0.025 : 0.01);
+  // A writer ignores a NACK of a sample sent less than nackSupressionDuration ago. Fast DDS's
+  // default, 0, wakes the writer's event thread for every sample and reader, and the thread
+  // then contends for the writer's lock: 3-7 futex calls a lockstep sample per node. kAckDelay
+  // ignores none, since a reader answers a heartbeat (sent after the sample) kAckDelay later.
+  qos.reliable_writer_qos().times.nackSupressionDuration = duration(kAckDelay);
   common_qos(qos, qos_class, durable, data_sharing_);
   offer_liveliness(qos.liveliness(), options);
   return qos;
@@ -371,6 +379,7 @@ fdds::DataReaderQos Participant::reader_qos(topics::QosClass qos_class, ReaderHi
   if (history != ReaderHistory::latest && qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
   QosOptions durable = options;
   durable.durable = history == ReaderHistory::record;
+  qos.reliable_reader_qos().times.heartbeatResponseDelay = duration(kAckDelay);
   common_qos(qos, qos_class, durable, data_sharing_);
   if (options.accept_volatile) qos.durability().kind = fdds::VOLATILE_DURABILITY_QOS;
   if (qos_class == topics::QosClass::loop && history == ReaderHistory::latest) deliver_loop(qos, loop_delivery_);
