@@ -22,3 +22,8 @@ target_include_directories(heli_realtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/incl
 add_library(heli_node src/dds.cpp src/dds_security.cpp src/node.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlog Threads::Threads PRIVATE OpenSSL::Crypto)
+
+# Thread ids without a system call each (src/thread_id_cache.cpp says why). An object library,
+# so that every executable that links it takes its syscall() in place of the C library's.
+add_library(heli_thread_id_cache OBJECT src/thread_id_cache.cpp)
+target_link_libraries(heli_thread_id_cache PUBLIC ${CMAKE_DL_LIBS})
