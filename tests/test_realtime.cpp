@@ -10,6 +10,7 @@
 
 #include <fstream>
 #include <iterator>
+#include <map>
 #include <set>
 #include <sstream>
 
@@ -91,6 +92,59 @@ std::set<int> nice_of(pid_t pid) {
   return values;
 }
 
+// The scheduling policies of a process's threads, as one set (field 41 of each task's stat).
+std::set<int> policies_of(pid_t pid) {
+  std::set<int> values;
+  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task")) {
+    const std::string stat = read_file(task.path().string() + "/stat");
+    std::istringstream fields(stat.substr(stat.rfind(')') + 2));
+    std::string field;
+    for (int i = 3; i <= 41 && fields >> field; ++i) {}
+    values.insert(std::stoi(field));
+  }
+  return values;
+}
+
+// The policies of the launcher and of each of its children (`role`), once the plant flies.
+std::map<std::string, std::set<int>> flight_policies(Process& sim) {
+  for (int i = 0; i < 1000 && sim.err().find("[plant] info: running") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  std::map<std::string, std::set<int>> policies = {{"sim", policies_of(sim.pid())}};
+  for (const char* role : {"plant", "estimator", "controller", "monitor", "scenario"})
+    policies[role] = policies_of(test::child_with_role(sim.pid(), role));
+  return policies;
+}
+
+// A lockstep flight is batch work, every process and thread (Fast DDS's too): a woken thread does
+// not preempt the node that wrote. A real-time flight is not, even when the process that started
+// it was (its nodes get the normal scheduler back).
+TEST(Realtime, ALockstepFlightIsBatchWorkAndARealTimeOneIsNot) {
+  const std::string dir = test::make_test_dir("batch");
+  const std::string config = test::domain_config(dir, 177);
+  const std::string scenario = test::write_file(dir + "/long.yaml", "duration: 900\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  const std::string rt_scenario = test::write_file(dir + "/short.yaml", "duration: 4\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  const auto only = [](int policy) {
+    std::map<std::string, std::set<int>> all;
+    for (const char* role : {"sim", "plant", "estimator", "controller", "monitor", "scenario"}) all[role] = {policy};
+    return all;
+  };
+  {
+    Process sim({"sim", "--lockstep", "--no-plot", "--config", config, "--scenario", scenario, "--record", dir + "/lockstep"}, dir,
+                "lockstep");
+    EXPECT_EQ(flight_policies(sim), only(SCHED_BATCH)) << sim.err();
+    ASSERT_TRUE(sim.wait(120));
+    EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+  }
+  const sched_param none{};
+  ASSERT_EQ(sched_setscheduler(0, SCHED_BATCH, &none), 0);
+  Process sim({"sim", "--realtime", "--no-plot", "--config", config, "--scenario", rt_scenario, "--record", dir + "/realtime"}, dir,
+              "realtime");
+  ASSERT_EQ(sched_setscheduler(0, SCHED_OTHER, &none), 0);
+  EXPECT_EQ(flight_policies(sim), only(SCHED_OTHER)) << sim.err();
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+}
+
 // A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs
 // lockstep (no deadline: below a real-time loop beside it); one started with `nice -n 3` (here:
 // the test's own nice, inherited) keeps it. Without a terminal (this test under ctest, or CI) it
@@ -153,7 +207,7 @@ TEST(Realtime, ALockstepRunsNodesComeBelowRealTimeLoops) {
   ASSERT_TRUE(sim.wait(90));
   ASSERT_EQ(sim.exit_code(), 0) << sim.err();
   for (const char* node : {"plant", "estimator", "controller"})
-    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: nice " + (geteuid() == 0 ? "-5" : "0") + " (lockstep: no deadline"),
+    EXPECT_NE(sim.err().find(std::string("[") + node + "] info: nice " + (geteuid() == 0 ? "-5" : "0") + " (lockstep: no deadline, below real-time loops, batch work)"),
               std::string::npos)
         << node << ":\n" << sim.err();
 }

@@ -11,6 +11,7 @@
 
 #include "heli/config/config.hpp"
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/controller/controller_node.hpp"
 #include "heli/estimator/estimator_node.hpp"
 #include "heli/firmware/virtual_board.hpp"
@@ -67,12 +68,14 @@ heli::Config load(const CommonOptions& o) {
 
 // Before the node's participant exists, so that the threads Fast DDS starts inherit it. A node
 // beside a lockstep plant has no deadline and runs flat out: it comes below real-time loops on the
-// same machine (kLockstepNodeNice).
+// same machine (kLockstepNodeNice), as batch work.
 void schedule_node(const heli::RealtimeSettings& settings, const std::string& node, bool on_wall_clock) {
   heli::favour_node_process(on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice);
+  heli::schedule_as_batch_work(!on_wall_clock);
   const heli::RealtimeOutcome outcome = heli::apply_realtime(settings);
   const auto log = heli::node_logger(node);
-  log->info("nice {}{}", getpriority(PRIO_PROCESS, 0), on_wall_clock ? "" : " (lockstep: no deadline, below real-time loops)");
+  log->info("nice {}{}", getpriority(PRIO_PROCESS, 0),
+            on_wall_clock ? "" : " (lockstep: no deadline, below real-time loops, batch work)");
   if (!outcome.applied.empty()) log->info("real time: {}", outcome.applied);
   for (const std::string& refused : outcome.refused) log->warn("real time: {}: running without it", refused);
 }
@@ -430,6 +433,7 @@ int run_command(int argc, char** argv) {
         std::cerr << "heli: --standby needs the MPC on the host (--mode host): the board runs the MPC itself\n";
         return 2;
       }
+      heli::schedule_as_batch_work(sim_options.lockstep);
       return heli::run_sim(sim_options, c, scenario);
     }
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at, setpoint_timeout);

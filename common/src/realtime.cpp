@@ -20,6 +20,12 @@ void set_session_nice(int nice) {
   std::fclose(group);
 }
 
+void schedule_as_batch_work(bool batch) {
+  const sched_param none{};
+  if (batch) sched_setscheduler(0, SCHED_BATCH, &none);
+  else if (sched_getscheduler(0) == SCHED_BATCH) sched_setscheduler(0, SCHED_OTHER, &none);
+}
+
 bool has_terminal() {
   const int tty = ::open("/dev/tty", O_RDONLY | O_NOCTTY);
   if (tty < 0) return false;

@@ -48,6 +48,15 @@ void set_session_nice(int nice);
 // lockstep sweep). A node with a terminal stays in its session, so that Ctrl-C reaches it.
 void favour_node_process(int nice);
 
+// A lockstep flight is batch work: its processes (launcher, nodes, recorder) run SCHED_BATCH. A
+// woken batch thread does not preempt the running one, so a node finishes its writes and its
+// callback before the next node's thread runs, instead of the two trading the CPU at each
+// datagram (interleaved lockstep flights: 4 614-4 997 samples/s against 3 898-4 197; heli tune
+// 18 % faster). The price: beside two CPU hogs the slowest flight was slower (984 against 2 446
+// samples/s). The processes it starts inherit it. `batch` false: a process that inherited it (a
+// real-time node started by a lockstep process) gets the normal scheduler back. Needs no privilege.
+void schedule_as_batch_work(bool batch);
+
 // Whether this process has a controlling terminal (it can open /dev/tty).
 bool has_terminal();
 
