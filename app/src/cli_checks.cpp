@@ -12,6 +12,18 @@
 
 namespace heli {
 
+std::vector<std::string> split_list(const std::string& text, char by, bool skip_empty) {
+  std::vector<std::string> parts;
+  std::string::size_type from = 0;
+  for (;;) {
+    const auto to = text.find(by, from);
+    std::string part = text.substr(from, to == std::string::npos ? std::string::npos : to - from);
+    if (!skip_empty || !part.empty()) parts.push_back(std::move(part));
+    if (to == std::string::npos) return parts;
+    from = to + 1;
+  }
+}
+
 CLI::Validator finite_range(double lo, double hi) {
   std::ostringstream range;
   range << "[" << lo << " - " << hi << "]";

@@ -8,6 +8,11 @@
 
 namespace heli {
 
+// The parts of a command-line list between each `by`, empty ones too: "" is one empty part and
+// "a," two, so that `--grid R=` can be refused for its empty value. `skip_empty` drops them
+// (`--wait-for estimator,,controller,`).
+std::vector<std::string> split_list(const std::string& text, char by, bool skip_empty = false);
+
 // Like CLI::Range for reals, but nan is refused too (CLI::Range lets it through: every comparison
 // with nan is false, and `--duration nan` reached the plant).
 CLI::Validator finite_range(double lo, double hi);

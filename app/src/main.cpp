@@ -97,20 +97,6 @@ int refuse(const std::string& option, const std::string& why) {
   return 2;
 }
 
-std::vector<std::string> split(const std::string& list) {
-  std::vector<std::string> out;
-  std::string item;
-  for (char ch : list + ",") {
-    if (ch != ',') {
-      item += ch;
-      continue;
-    }
-    if (!item.empty()) out.push_back(item);
-    item.clear();
-  }
-  return out;
-}
-
 // The command line, run: its exit code.
 int run_command(int argc, char** argv);
 
@@ -449,7 +435,7 @@ int run_command(int argc, char** argv) {
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;
       if (plant->count("--duration") == 0) plant_options.duration = c.duration;
-      plant_options.wait_for = split(wait_for);
+      plant_options.wait_for = heli::split_list(wait_for, ',', true);
       return heli::run_plant_node(c, plant_options);
     }
     if (*estimator) return heli::run_estimator_node(c, estimator_options);
@@ -467,7 +453,7 @@ int run_command(int argc, char** argv) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
       if (gateway->count("--wait-for") == 0 && gateway_options.mode == heli::proto::Mode::host_control)
         gateway_wait = "estimator,controller";
-      gateway_options.wait_for = split(gateway_wait);
+      gateway_options.wait_for = heli::split_list(gateway_wait, ',', true);
       return heli::run_gateway(c, gateway_options);
     }
     if (*topics) return heli::run_topics(c, topics_wait);
@@ -482,7 +468,7 @@ int run_command(int argc, char** argv) {
     if (*monitor) {
       monitor_options.live = !quiet;
       monitor_options.log_time = monitor_log_time == "sim" ? heli::LogTime::sim : heli::LogTime::wall;
-      monitor_options.wait_for_topics = split(wait_topics);
+      monitor_options.wait_for_topics = heli::split_list(wait_topics, ',', true);
       if (const std::string why = heli::unknown_topic(monitor_options.wait_for_topics); !why.empty())
         return refuse("--wait-for-topics " + wait_topics, why);
       if (const std::string why = heli::record_folder_problem(monitor_options.record_dir, monitor_overwrite || monitor_options.append);

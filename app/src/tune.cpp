@@ -21,6 +21,7 @@
 
 #include "heli/config/config.hpp"
 #include "heli/config/yaml_document.hpp"
+#include "cli_checks.hpp"
 #include "heli/monitor/csv_table.hpp"
 #include "run_report.hpp"
 
@@ -96,15 +97,6 @@ YAML::Node grid_value(const std::string& field, const std::string& key, const st
   return pair;
 }
 
-// Every part, empty ones too: "" is one empty part (`--grid R=` names an empty value).
-std::vector<std::string> split(const std::string& text, char by) {
-  std::vector<std::string> parts;
-  std::stringstream in(text);
-  for (std::string part; std::getline(in, part, by);) parts.push_back(part);
-  if (text.empty() || text.back() == by) parts.emplace_back();
-  return parts;
-}
-
 std::string flat(const YAML::Node& n) {
   YAML::Emitter e;
   e << YAML::Flow << n;
@@ -122,7 +114,7 @@ std::vector<Tuning> grid_tunings(const YAML::Node& base, const std::vector<std::
     if (key_values(key) == 0) throw BadInput("--grid " + field + ": '" + name + "' is not a config key (see heli config) nor one of Q R p m preview wn zeta rise_time cutoff");
     std::vector<Tuning> product;
     for (const Tuning& t : tunings)
-      for (const std::string& v : split(field.substr(eq + 1), ',')) {
+      for (const std::string& v : split_list(field.substr(eq + 1), ',')) {
         Tuning next{t.label + (t.label.empty() ? "" : " ") + name + "=" + v, clone_of(t.yaml), {}};
         set_key(next.yaml, key, grid_value(field, key, v));
         product.push_back(next);
@@ -218,7 +210,7 @@ struct Bound {
 std::vector<Bound> parse_spec(const std::string& spec) {
   std::vector<Bound> bounds;
   if (spec.empty()) return bounds;
-  for (const std::string& part : split(spec, ',')) {
+  for (const std::string& part : split_list(spec, ',')) {
     const auto op = part.find_first_of("<>");
     if (op == std::string::npos || op == 0)
       throw BadInput("--spec " + spec + ": '" + part + "' must be METRIC<=V, <V, >=V or >V (METRIC one of " + metric_names() + ")");
