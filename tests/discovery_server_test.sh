@@ -12,8 +12,9 @@ printf "dds: {domain: 89, discovery_server: '127.0.0.1:11811'}\n" > config.yaml
 if timeout 120 "$heli" sim --config config.yaml --record run-alone > alone.log 2>&1; then
   echo "FAIL: the run flew without a discovery server"; exit 1
 fi
-# Whichever node started first gives up first (each waits 30 s), and names what it never found.
-grep -qE "peers not ready within 30 s.*not ready: estimator \(never seen\), controller \(never seen\)|\[estimator\] error: no plant and controller within 30 s|\[controller\] error: not ready within 30 s \(estimate writers 0" alone.log ||
+# Whichever node started first gives up first (each waits 30 s), and names what it never found:
+# the plant, the estimator, the controller or the recorder.
+grep -qE "peers not ready within 30 s.*not ready: estimator \(never seen\), controller \(never seen\)|\[estimator\] error: no plant and controller within 30 s|\[controller\] error: not ready within 30 s \(estimate writers 0|\[recorder\] error: not every topic had a writer within 30 s: heli/measurement \(no writer discovered\)" alone.log ||
   { echo "FAIL: no 'peers not ready' naming the unseen peers without the server"; tail -20 alone.log; exit 1; }
 
 fastdds discovery -i 0 -l 127.0.0.1 -p 11811 > server.log 2>&1 &
