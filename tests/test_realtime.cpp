@@ -79,31 +79,22 @@ TEST(Realtime, ApplyingSetsTheSchedulerAffinityAndLocksMemory) {
   EXPECT_TRUE(apply_realtime({}).applied.empty());  // nothing asked, nothing done
 }
 
-// The nice values of a process's threads (Fast DDS's among them), as one set.
-std::set<int> nice_of(pid_t pid) {
+// Field `n` of /proc/PID/task/TID/stat for each of a process's threads (Fast DDS's among them),
+// as one set of values.
+std::set<int> thread_stat_values(pid_t pid, int n) {
   std::set<int> values;
   for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task")) {
     const std::string stat = read_file(task.path().string() + "/stat");
     std::istringstream fields(stat.substr(stat.rfind(')') + 2));
     std::string field;
-    for (int i = 3; i <= 19 && fields >> field; ++i) {}  // field 19: nice
+    for (int i = 3; i <= n && fields >> field; ++i) {}
     values.insert(std::stoi(field));
   }
   return values;
 }
 
-// The scheduling policies of a process's threads, as one set (field 41 of each task's stat).
-std::set<int> policies_of(pid_t pid) {
-  std::set<int> values;
-  for (const auto& task : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/task")) {
-    const std::string stat = read_file(task.path().string() + "/stat");
-    std::istringstream fields(stat.substr(stat.rfind(')') + 2));
-    std::string field;
-    for (int i = 3; i <= 41 && fields >> field; ++i) {}
-    values.insert(std::stoi(field));
-  }
-  return values;
-}
+std::set<int> nice_of(pid_t pid) { return thread_stat_values(pid, 19); }
+std::set<int> policies_of(pid_t pid) { return thread_stat_values(pid, 41); }
 
 // The policies of the launcher and of each of its children (`role`), once the plant flies.
 std::map<std::string, std::set<int>> flight_policies(Process& sim) {
