@@ -148,7 +148,22 @@ section_allocations() {
     }' "$work/5.txt" "$work/60.txt"
 }
 
-SECTIONS="qp m4 realtime lockstep plant allocations"
+# --- Peak memory of each node: a lockstep flight long enough to fill every writer's history ------
+# 1 000 s is 20 001 samples, past the 8 192 that a loop writer keeps (topics::kLoopWriterDepth):
+# after that a node's memory no longer grows. heli sim prints each node's peak RSS (wait4).
+section_memory() {
+  run cmake --build "$build" -j"$(nproc)" --target heli
+  local work="$build/bench_memory" heli="$build/app/heli"
+  rm -rf "$work" && mkdir -p "$work"
+  printf 'dds: {domain: 179}\n' > "$work/config.yaml"
+  printf 'duration: 1000\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.2, psi: 0}\n  - {t: 500, theta: 0, psi: 0.3}\n' \
+    > "$work/long.yaml"
+  run "$heli" sim --config "$work/config.yaml" --scenario "$work/long.yaml" --no-plot --record "$work/run"
+  grep '^peak memory' "$log" | tail -1 | sed 's/^[^:]*: //' | tr ',' '\n' |
+    awk '{ printf "| peak memory (RSS) over 20 001 lockstep samples, %s | | | %.1f | MiB |\n", $1, $2 }'
+}
+
+SECTIONS="qp m4 realtime lockstep plant allocations memory"
 
 cpu="$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ *//')"
 commit="$(git -C "$root" rev-parse --short HEAD 2>/dev/null || echo unknown)"

@@ -73,14 +73,14 @@ add_test(NAME bench_horizons_m4
 set_tests_properties(bench_horizons_m4 PROPERTIES TIMEOUT 900 PASS_REGULAR_EXPRESSION
   "Ts = 50 ms.*  10   1 .*  10   5 .* 200   5 .*Ts = 2 ms.*largest tuning at 20 Hz \\(Ts 50 ms\\): p = 200, m = 5.*largest tuning at 500 Hz.*--m 11: must be in \\[1, 10\\]")
 
-# scripts/bench.sh (the README's table of speed figures) on this build tree: every row is printed;
-# no time is asserted (benchmarks measure, tests do not).
 add_test(NAME discovery_server COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/discovery_server_test.sh $<TARGET_FILE:heli>
          ${CMAKE_CURRENT_BINARY_DIR}/discovery_server)
 set_tests_properties(discovery_server PROPERTIES TIMEOUT 300)
+# scripts/bench.sh (the README's table of speed figures) on this build tree: every row is printed;
+# no time is asserted (benchmarks measure, tests do not).
 add_test(NAME bench_script COMMAND ${HELI_ISOLATED} ${PROJECT_SOURCE_DIR}/scripts/bench.sh --build-dir ${CMAKE_BINARY_DIR})
 set_tests_properties(bench_script PROPERTIES TIMEOUT 1200 RESOURCE_LOCK firmware_build_dir
-  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench.*real time, unsecured.*DDS Security.*real time, bare 3-hop Fast DDS chain at 20 Hz[^|]*\\| [1-9].*lockstep, heli sim with its recorder \\| [1-9].*lockstep round trip, heli sim.*lockstep, bare 3-hop Fast DDS chain \\| [1-9].*lockstep round trip, bare chain.*Bullet step clear of the pitch stops[^|]*\\| [0-9].*Bullet step on a pitch stop[^|]*\\| [0-9].*heap allocations per lockstep sample, plant \\| [0-9].*sample, estimator \\| [0-9].*sample, controller \\| [0-9].*sample, recorder \\| [0-9]")
+  PASS_REGULAR_EXPRESSION "QP solve, closed-loop set.*QP solve, random set.*Cortex-M4 \\(float\\), closed-loop set.*Cortex-M4 \\(float\\), random set.*stack used by the bench.*real time, unsecured.*DDS Security.*real time, bare 3-hop Fast DDS chain at 20 Hz[^|]*\\| [1-9].*lockstep, heli sim with its recorder \\| [1-9].*lockstep round trip, heli sim.*lockstep, bare 3-hop Fast DDS chain \\| [1-9].*lockstep round trip, bare chain.*Bullet step clear of the pitch stops[^|]*\\| [0-9].*Bullet step on a pitch stop[^|]*\\| [0-9].*heap allocations per lockstep sample, plant \\| [0-9].*sample, estimator \\| [0-9].*sample, controller \\| [0-9].*sample, recorder \\| [0-9].*samples, plant \\|[^|]*\\|[^|]*\\| [1-9].*samples, estimator \\|[^|]*\\|[^|]*\\| [1-9].*samples, controller \\|[^|]*\\|[^|]*\\| [1-9].*samples, recorder \\|[^|]*\\|[^|]*\\| [1-9]")
 
 # The live terminal view under tmux (send-keys / capture-pane).
 add_test(NAME monitor_live_view_under_tmux COMMAND ${HELI_ISOLATED} ${CMAKE_CURRENT_SOURCE_DIR}/monitor_tmux_test.sh $<TARGET_FILE:heli>)

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <regex>
 
 #include "heli/controller/qp_file.hpp"
 #include "heli/monitor/csv_table.hpp"
@@ -38,6 +39,16 @@ TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
   EXPECT_NE(sim.out().find("(2.15)"), std::string::npos);
   EXPECT_NE(sim.out().find("recorded in " + dir + "/run"), std::string::npos);
+  // Each node's peak memory, as wait4 reported it when the node was reaped: above the 10 MiB that
+  // a Fast DDS participant alone takes, so it is the node's and not a zero of a missed reap.
+  for (const char* node : {"plant", "estimator", "controller", "setpoints", "recorder"}) {
+    std::smatch figure;
+    const std::string out = sim.out();
+    ASSERT_TRUE(std::regex_search(out, figure, std::regex(std::string("peak memory .*[:,] ") + node + " ([0-9.]+) MiB")))
+        << node << "\n" << out;
+    EXPECT_GT(std::stod(figure[1]), 10.0) << node;
+    EXPECT_LT(std::stod(figure[1]), 200.0) << node;
+  }
   // The run's report: Figure 2 as PNG and SVG, and the very step table the launcher printed.
   EXPECT_GT(std::filesystem::file_size(dir + "/run/report.png"), 10000u);
   expect_decisions_certified(dir + "/run");

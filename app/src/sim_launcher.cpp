@@ -56,6 +56,7 @@ struct Child {
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
+  long peak_rss_kb = 0;  // of the exited process, as wait4 reports it (/usr/bin/time's "maximum resident set size")
   bool killed_by_fault = false;
   std::string stopped_by;  // the --fault that stopped it (until a cont)
   bool replaced = false;   // the primary controller, dead or frozen, whose standby flies on
@@ -141,18 +142,21 @@ std::string describe_exit(int status) {
 
 bool succeeded(const Child& c) { return c.exited && WIFEXITED(c.status) && WEXITSTATUS(c.status) == 0; }
 
-// Reaps every child that has exited; returns the first newly exited one (or nullptr). A stopped
-// child is not reported (no WUNTRACED): the heartbeat tells about those.
+// Reaps the child if it has exited (or, with `block`, once it has): its status and peak memory.
+// A stopped child is not reported (no WUNTRACED): the heartbeat tells about those.
+bool collect(Child& c, bool block) {
+  rusage usage{};
+  if (wait4(c.pid, &c.status, block ? 0 : WNOHANG, &usage) != c.pid) return false;
+  c.exited = true;
+  c.peak_rss_kb = usage.ru_maxrss;
+  return true;
+}
+
+// Reaps every child that has exited; returns the first newly exited one (or nullptr).
 Child* reap(std::vector<Child>& children) {
   Child* first = nullptr;
-  for (Child& c : children) {
-    if (c.exited) continue;
-    int status = 0;
-    if (waitpid(c.pid, &status, WNOHANG) != c.pid) continue;
-    c.exited = true;
-    c.status = status;
-    if (!first) first = &c;
-  }
+  for (Child& c : children)
+    if (!c.exited && collect(c, false) && !first) first = &c;
   return first;
 }
 
@@ -213,18 +217,26 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
       kill(c.pid, SIGKILL);
     }
   for (Child& c : children)
-    if (!c.exited && selected(c)) {
-      waitpid(c.pid, &c.status, 0);
-      c.exited = true;
-    }
+    if (!c.exited && selected(c)) collect(c, true);
 }
 
 // A frozen node does not react to SIGTERM: it is killed at once, then the others stopped.
 void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logger& log) {
   kill(frozen.pid, SIGKILL);
-  waitpid(frozen.pid, &frozen.status, 0);
-  frozen.exited = true;
+  collect(frozen, true);
   stop(children, {}, 5.0, log);
+}
+
+// "plant 28.1 MiB, estimator 23.4 MiB, ...": each node's peak resident memory, for the last
+// process of it where a fault restarted one.
+std::string describe_peak_memory(const std::vector<Child>& children) {
+  std::string text;
+  for (const Child& c : children) {
+    char figure[64];
+    std::snprintf(figure, sizeof figure, "%s %.1f MiB", c.name.c_str(), c.peak_rss_kb / 1024.0);
+    text += (text.empty() ? "" : ", ") + std::string(figure);
+  }
+  return text;
 }
 
 // heli-runs/<date-time>, or <date-time>-2, -3, ... when runs start within the same second: a
@@ -433,7 +445,7 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
     case FaultAction::restart:  // also a node that an earlier fault killed
       if (!c.exited) {
         kill(c.pid, SIGKILL);
-        waitpid(c.pid, &c.status, 0);
+        collect(c, true);
       }
       watch.forget(c.name);
       c.exited = c.killed_by_fault = false;
@@ -460,8 +472,7 @@ bool hand_over_to_standby(std::vector<Child>& children, Child& failed, const Dom
   if (failed.name != "controller" || !watch.flying() || standby == nullptr || standby->exited) return false;
   if (!failed.exited) {
     kill(failed.pid, SIGKILL);
-    waitpid(failed.pid, &failed.status, 0);
-    failed.exited = true;
+    collect(failed, true);
   }
   failed.replaced = true;
   return true;
@@ -706,6 +717,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return c.failure_code;
   }
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
+  std::printf("peak memory (maximum resident set size): %s\n", describe_peak_memory(children).c_str());
   const std::vector<RecordingGap> gaps = check_recording(dir, loop_topics(on_board, host_loop), watch.spans(), watch.latest().epoch);
   RunSummary summary;
   try {

@@ -88,7 +88,13 @@ BulletRig::BulletRig(const RigParameters& params, const RigOptions& options,
   r.gains = torque_gains(params);
   r.options = options;
 
-  r.collision_config = std::make_unique<btDefaultCollisionConfiguration>();
+  // The colliders collide with nothing (kColliderMask), so the world never has a contact: a pool
+  // of one manifold and one collision algorithm, where Bullet's default of 4096 each is 6.4 MB
+  // that its pool allocator touches at construction (the plant's RSS: 35.7 MB -> 29.3 MB).
+  btDefaultCollisionConstructionInfo no_contacts;
+  no_contacts.m_defaultMaxPersistentManifoldPoolSize = 1;
+  no_contacts.m_defaultMaxCollisionAlgorithmPoolSize = 1;
+  r.collision_config = std::make_unique<btDefaultCollisionConfiguration>(no_contacts);
   r.dispatcher = std::make_unique<btCollisionDispatcher>(r.collision_config.get());
   r.broadphase = std::make_unique<btDbvtBroadphase>();
   r.solver = std::make_unique<btMultiBodyConstraintSolver>();
