@@ -355,7 +355,13 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   durable.durable = true;
   qos.history().kind = fdds::KEEP_LAST_HISTORY_QOS;
   qos.history().depth = topics::kLoopWriterDepth;
-  if (qos_class == topics::QosClass::loop) keep_loop_samples(qos.resource_limits());
+  if (qos_class == topics::QosClass::loop) {
+    keep_loop_samples(qos.resource_limits());
+    // The whole history at start-up, so that its changes and payloads are not allocated sample by
+    // sample while it fills (a fifth of a node's allocations a sample). It is the memory that a
+    // flight of kLoopWriterDepth samples reaches anyway: 4-8 MB a node, within 30 MB (bench.sh).
+    qos.resource_limits().allocated_samples = topics::kLoopWriterDepth;
+  }
   // Readers acknowledge on a heartbeat, which a writer sends only while a sample is unacknowledged:
   // a fast one lets wait_acknowledged() return within 10 ms (every node waits so at exit) instead
   // of Fast DDS's 3 s. On the loop it is also what a lost datagram costs before the writer
