@@ -150,7 +150,7 @@ section_allocations() {
 
 # --- Peak memory of each node: a lockstep flight long enough to fill every writer's history ------
 # 1 000 s is 20 001 samples, past the 8 192 that a loop writer keeps (topics::kLoopWriterDepth):
-# after that a node's memory no longer grows. heli sim prints each node's peak RSS (wait4).
+# after that a node's memory no longer grows. heli sim prints each node's peak RSS (VmHWM).
 section_memory() {
   run cmake --build "$build" -j"$(nproc)" --target heli
   local work="$build/bench_memory" heli="$build/app/heli"

@@ -39,8 +39,8 @@ TEST(EndToEnd, SimFliesTheTwoStepTestAndReachesEverySetpoint) {
   EXPECT_NE(sim.out().find("theta  0.00 ->  0.20"), std::string::npos) << sim.out();
   EXPECT_NE(sim.out().find("(2.15)"), std::string::npos);
   EXPECT_NE(sim.out().find("recorded in " + dir + "/run"), std::string::npos);
-  // Each node's peak memory, as wait4 reported it when the node was reaped: above the 10 MiB that
-  // a Fast DDS participant alone takes, so it is the node's and not a zero of a missed reap.
+  // Each node's peak memory (VmHWM, read by the launcher while the node ran): above the 10 MiB
+  // that a Fast DDS participant alone takes, so it was read, and no more than a node can need.
   for (const char* node : {"plant", "estimator", "controller", "setpoints", "recorder"}) {
     std::smatch figure;
     const std::string out = sim.out();

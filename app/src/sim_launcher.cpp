@@ -56,7 +56,7 @@ struct Child {
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
-  long peak_rss_kb = 0;  // of the exited process, as wait4 reports it (/usr/bin/time's "maximum resident set size")
+  long peak_memory_kb = 0;  // the largest VmHWM read of its processes (note_peak_memory)
   bool killed_by_fault = false;
   std::string stopped_by;  // the --fault that stopped it (until a cont)
   bool replaced = false;   // the primary controller, dead or frozen, whose standby flies on
@@ -142,14 +142,23 @@ std::string describe_exit(int status) {
 
 bool succeeded(const Child& c) { return c.exited && WIFEXITED(c.status) && WEXITSTATUS(c.status) == 0; }
 
-// Reaps the child if it has exited (or, with `block`, once it has): its status and peak memory.
-// A stopped child is not reported (no WUNTRACED): the heartbeat tells about those.
+// Reaps the child if it has exited (or, with `block`, once it has). A stopped child is not
+// reported (no WUNTRACED): the heartbeat tells about those.
 bool collect(Child& c, bool block) {
-  rusage usage{};
-  if (wait4(c.pid, &c.status, block ? 0 : WNOHANG, &usage) != c.pid) return false;
+  if (waitpid(c.pid, &c.status, block ? 0 : WNOHANG) != c.pid) return false;
   c.exited = true;
-  c.peak_rss_kb = usage.ru_maxrss;
   return true;
+}
+
+// The node's peak resident memory so far: VmHWM, which counts from its exec (wait4's ru_maxrss
+// would also count the launcher's pages that the fork copied). Read while the node runs, every
+// kMemoryReadPeriod and before it is stopped; a zombie no longer has one.
+constexpr double kMemoryReadPeriod = 0.1;  // s
+void note_peak_memory(Child& c) {
+  if (c.exited) return;
+  std::ifstream status("/proc/" + std::to_string(c.pid) + "/status");
+  for (std::string line; std::getline(status, line);)
+    if (line.rfind("VmHWM:", 0) == 0) c.peak_memory_kb = std::max(c.peak_memory_kb, std::atol(line.c_str() + 6));
 }
 
 // Reaps every child that has exited; returns the first newly exited one (or nullptr).
@@ -198,6 +207,7 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
   };
   for (Child& c : children)
     if (!c.exited && selected(c)) {
+      note_peak_memory(c);
       kill(c.pid, SIGTERM);
       kill(c.pid, SIGCONT);
     }
@@ -227,13 +237,13 @@ void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logg
   stop(children, {}, 5.0, log);
 }
 
-// "plant 28.1 MiB, estimator 23.4 MiB, ...": each node's peak resident memory, for the last
-// process of it where a fault restarted one.
+// "plant 28.1 MiB, estimator 23.4 MiB, ...": each node's peak resident memory (of the larger
+// process where a fault restarted one).
 std::string describe_peak_memory(const std::vector<Child>& children) {
   std::string text;
   for (const Child& c : children) {
     char figure[64];
-    std::snprintf(figure, sizeof figure, "%s %.1f MiB", c.name.c_str(), c.peak_rss_kb / 1024.0);
+    std::snprintf(figure, sizeof figure, "%s %.1f MiB", c.name.c_str(), c.peak_memory_kb / 1024.0);
     text += (text.empty() ? "" : ", ") + std::string(figure);
   }
   return text;
@@ -444,6 +454,7 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
       return;
     case FaultAction::restart:  // also a node that an earlier fault killed
       if (!c.exited) {
+        note_peak_memory(c);
         kill(c.pid, SIGKILL);
         collect(c, true);
       }
@@ -629,6 +640,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   double judge_heartbeats_from = 0;
   Child* clean_exit = nullptr;  // the first node that exited 0 by itself, and when
   double clean_exit_at = 0;
+  double next_memory_read = 0;
   while (!stop_requested()) {
     watch.poll();
     for (std::size_t i = 0; i < options.faults.size(); ++i) {
@@ -674,6 +686,10 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     // are judged again one lease after it runs on, by when a live node has asserted its own.
     const double now = wall_seconds();
     if (turns.turn(now)) judge_heartbeats_from = now + topics::kHeartbeatLease;
+    if (now >= next_memory_read) {
+      for (Child& c : children) note_peak_memory(c);
+      next_memory_read = now + kMemoryReadPeriod;
+    }
     Child* frozen = nullptr;
     std::string stuck;
     for (Child& c : children) {
@@ -717,7 +733,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     return c.failure_code;
   }
   std::printf("\nrun took %.2f s of wall time, start-up included (the plant's last log line gives the loop rate)\n", flown);
-  std::printf("peak memory (maximum resident set size): %s\n", describe_peak_memory(children).c_str());
+  std::printf("peak memory (VmHWM): %s\n", describe_peak_memory(children).c_str());
   const std::vector<RecordingGap> gaps = check_recording(dir, loop_topics(on_board, host_loop), watch.spans(), watch.latest().epoch);
   RunSummary summary;
   try {

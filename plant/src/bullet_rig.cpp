@@ -90,7 +90,7 @@ BulletRig::BulletRig(const RigParameters& params, const RigOptions& options,
 
   // The colliders collide with nothing (kColliderMask), so the world never has a contact: a pool
   // of one manifold and one collision algorithm, where Bullet's default of 4096 each is 6.4 MB
-  // that its pool allocator touches at construction (the plant's RSS: 35.7 MB -> 29.3 MB).
+  // that its pool allocator touches at construction (the plant's peak RSS: 34.9 -> 28.3 MiB).
   btDefaultCollisionConstructionInfo no_contacts;
   no_contacts.m_defaultMaxPersistentManifoldPoolSize = 1;
   no_contacts.m_defaultMaxCollisionAlgorithmPoolSize = 1;
