@@ -208,7 +208,6 @@ TEST(EndToEnd, AKilledControllerBringsTheMotorsToZeroWithin200ms) {
   EXPECT_LE(off_at - last_command, 0.2 + 1e-9);
   EXPECT_GT(at(truth, "vm_pitch", last_command), 10.0);  // it was flying until then
   expect_decisions_certified(dir + "/run", config);
-  std::system("fastdds shm clean > /dev/null 2>&1");
 }
 
 TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
@@ -227,7 +226,39 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
       << sim.err();
   EXPECT_EQ(child_with_role(sim.pid(), "plant"), -1);
   expect_decisions_certified(dir + "/run");  // every decision up to the kill
-  std::system("fastdds shm clean > /dev/null 2>&1");
+}
+
+// The data-sharing segments in /dev/shm of the writers of process `pid` (Fast DDS 2.9 puts the
+// low 16 bits of the pid into bytes 4 and 5 of a participant's GUID prefix, which names them).
+std::vector<std::string> data_sharing_segments_of(pid_t pid) {
+  char owner[16];
+  std::snprintf(owner, sizeof owner, ".%02x.%02x.", unsigned(pid) & 0xff, (unsigned(pid) >> 8) & 0xff);
+  std::vector<std::string> segments;
+  for (const auto& entry : std::filesystem::directory_iterator("/dev/shm")) {
+    const std::string name = entry.path().filename();
+    // fast_datasharing_01.0f.HH.HH.PP.PP.RR.RR.<participant>_<entity>
+    if (name.rfind("fast_datasharing_", 0) == 0 && name.compare(28, 7, owner) == 0) segments.push_back(name);
+  }
+  return segments;
+}
+
+// With the shared-memory transport, a node killed by a signal cannot unlink its writers'
+// data-sharing segments (megabytes each); the launcher removes them once the run is over, and
+// only those: the segments of live writers are mapped.
+TEST(EndToEnd, ASharedMemoryRunLeavesNoSegmentOfTheNodeThatWasKilled) {
+  const std::string dir = test::make_test_dir("shm-killed");
+  const std::string scenario = test::write_file(dir + "/hold.yaml", "duration: 20\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  const std::string config = test::write_file(dir + "/config.yaml", "dds: {domain: " + std::to_string(test::claim_domain(184)) + ", transport: shm}\n");
+  Process sim({"sim", "--realtime", "--config", config, "--scenario", scenario, "--record", dir + "/run"}, dir, "sim");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  const pid_t estimator = child_with_role(sim.pid(), "estimator");
+  ASSERT_GT(estimator, 0);
+  ASSERT_FALSE(data_sharing_segments_of(estimator).empty()) << "the estimator's writers share their samples";
+  kill(estimator, SIGKILL);
+  ASSERT_TRUE(sim.wait(30));
+  EXPECT_EQ(sim.exit_code(), 11) << sim.err();
+  EXPECT_TRUE(data_sharing_segments_of(estimator).empty());
+  EXPECT_NE(sim.err().find("data-sharing segments ("), std::string::npos) << sim.err();
 }
 
 // On a link that drops a tenth of the datagrams (faults.drop_percent, real time) the run goes on

@@ -21,6 +21,7 @@
 
 #include "heli/common/node.hpp"
 #include "heli/common/realtime.hpp"
+#include "heli/common/stale_segments.hpp"
 #include "report.hpp"
 #include "run_report.hpp"
 
@@ -468,6 +469,27 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
   }
 }
 
+// Once the run's nodes are gone (every return of run_sim stops them first): the data-sharing
+// segments that a node killed by a signal left in /dev/shm (stale_segments.hpp), also those of
+// an earlier run.
+class StaleSegmentSweep {
+ public:
+  StaleSegmentSweep(bool data_sharing, spdlog::logger& log) : data_sharing_(data_sharing), log_(log) {}
+  ~StaleSegmentSweep() {
+    if (!data_sharing_) return;
+    const SegmentSweep sweep = remove_stale_data_sharing_segments();
+    if (sweep.removed > 0)
+      log_.info("removed {} data-sharing segments ({:.1f} MB) from /dev/shm that writers killed by a signal left",
+                sweep.removed, sweep.bytes / 1e6);
+  }
+  StaleSegmentSweep(const StaleSegmentSweep&) = delete;
+  StaleSegmentSweep& operator=(const StaleSegmentSweep&) = delete;
+
+ private:
+  bool data_sharing_;
+  spdlog::logger& log_;
+};
+
 Child* find(std::vector<Child>& children, const std::string& name) {
   for (Child& c : children)
     if (c.name == name) return &c;
@@ -629,6 +651,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const double time_limit = 60.0 + scenario.duration / speed;
   const double started = wall_seconds();
   double deadline = started + time_limit;
+  const StaleSegmentSweep sweep(config.dds.transport != DdsTransport::udp, *log);
   for (Child& c : children) {
     c.on_wall_clock = on_board || !options.lockstep;
     c.pid = spawn(exe, c);
