@@ -19,6 +19,33 @@ mkdir -p "$build"
 : > "$log"
 run() { "$@" >> "$log" 2>&1 || { echo "bench.sh: '$*' failed, see $log" >&2; tail -20 "$log" >&2; exit 1; }; }
 
+# "RATE WITHOUT MEDIAN P99 MAX" of bench/bare_chain's last summary in the log:
+#   bare chain: N samples in S s (R samples/s[, W without their command]); round trip median M us, p99 P us, max X us
+bare_chain_figures() {
+  grep '^bare chain:' "$log" | tail -1 | awk '{
+    for (i = 1; i <= NF; ++i) {
+      if ($i ~ /^samples\/s/) { rate = $(i - 1); gsub(/[(]/, "", rate) }
+      if ($(i + 1) == "without") without = $i
+      if ($i == "median") median = $(i + 1)
+      if ($i == "p99") p99 = $(i + 1)
+      if ($i == "max") max = $(i + 1)
+    }
+    print rate + 0, without + 0, median + 0, p99 + 0, max + 0 }'
+}
+
+# Runs bench/bare_chain ARGS... while a recorder (heli monitor --record, as heli sim starts it)
+# records its domain DOMAIN (the first argument): what heli's recorder adds to the bare hops.
+bare_chain_recorded() {
+  local dir="$build/bench_bare_recorded" heli="$build/app/heli" domain="$1"
+  rm -rf "$dir"
+  "$heli" monitor --record "$dir" --domain "$domain" --quiet >> "$log" 2>&1 &
+  local recorder=$!
+  sleep 2  # its readers matched, as heli sim waits for them
+  run "$build/bench/bare_chain" "$@"
+  kill -INT "$recorder"
+  wait "$recorder" || { echo "bench.sh: the recorder beside the bare chain failed, see $log" >&2; exit 1; }
+}
+
 # --- QP solve per set: bench/bench_mpc (Google Benchmark), each solve timed in file order -------
 section_qp() {
   run cmake -S "$root" -B "$build" -DCMAKE_BUILD_TYPE=Release
@@ -80,11 +107,12 @@ section_realtime() {
              kind == "plain" ? "unsecured" : "DDS Security (AES-GCM, signed)",
              code == 16 ? " (part flown in failsafe: the machine was too busy)" : "", m, p, x }'
   done
-  run "$build/bench/bare_chain" 152 401 best_effort 0.05
-  grep '^bare chain:' "$log" | tail -1 |
-    sed -E 's/.*, ([0-9]+) without their command\); round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3 \4/' |
-    awk '{ printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz%s | %d | %d | %d | us |\n",
-                  ($1 > 0 ? " (" $1 " samples without their command)" : ""), $2, $3, $4 }'
+  for recorded in no yes; do
+    if [ "$recorded" = yes ]; then bare_chain_recorded 153 401 best_effort 0.05; else run "$build/bench/bare_chain" 152 401 best_effort 0.05; fi
+    bare_chain_figures | awk -v recorded="$recorded" '{
+      printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz%s%s | %d | %d | %d | us |\n",
+             recorded == "yes" ? ", recorded by heli monitor" : "", ($2 > 0 ? " (" $2 " samples without their command)" : ""), $3, $4, $5 }'
+  done
 }
 
 # --- Lockstep: heli sim (recorder on) against its baseline, the bare 3-hop chain, in one run -----
@@ -100,9 +128,10 @@ section_lockstep() {
     awk '{ printf "| lockstep, heli sim with its recorder | %d | | | samples/s |\n", $1
            printf "| lockstep round trip, heli sim (measurement -> command) | %d | %d | | us |\n", $2, $3 }'
   run "$build/bench/bare_chain" 175 1201 reliable
-  grep '^bare chain:' "$log" | tail -1 | sed -E 's/.*\(([0-9]+) samples\/s\); round trip median ([0-9]+) us, p99 ([0-9]+) us, max ([0-9]+) us/\1 \2 \3 \4/' |
-    awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
-           printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $2, $3, $4 }'
+  bare_chain_figures | awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
+                              printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $3, $4, $5 }'
+  bare_chain_recorded 180 1201 reliable
+  bare_chain_figures | awk '{ printf "| lockstep, bare 3-hop Fast DDS chain, recorded by heli monitor | %d | | | samples/s |\n", $1 }'
 }
 
 # --- One Bullet physics step of the plant: clear of the pitch stops and on a stop -------------
