@@ -30,8 +30,8 @@ struct LinkFaults {
 
 struct DdsSettings {
   int domain = 0;
-  // UDPv4 alone: on these machines loopback UDP beat the shared-memory transport in the
-  // lockstep chain (3600 vs 2200 steps/s).
+  // UDPv4 alone: it reaches other hosts, and on these machines it is as fast as the shared-memory
+  // transport in the lockstep chain (README, "Participants use the UDPv4 transport").
   DdsTransport transport = DdsTransport::udp;
   std::vector<std::string> interfaces;     // IPv4 addresses UDP may use; empty = all
   std::vector<std::string> initial_peers;  // "ADDRESS" or "ADDRESS:PORT" discovery unicasts to
