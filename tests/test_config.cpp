@@ -286,6 +286,10 @@ TEST(ConfigErrors, AValueIsQuotedWithItsControlBytesEscaped) {
   EXPECT_CONTAINS(e, "estimator.kind = '\\x1b[2Jred': must be one of");
   EXPECT_EQ(e.find('\x1b'), std::string::npos) << e;
   EXPECT_CONTAINS(config_error("estimator: {kind: " + std::string(300, 'k') + "}"), "k'... (300 bytes): must be one of");
+  // Also where a text of a list is named on its own.
+  const std::string listed = config_error("dds: {interfaces: [10.0.0.2, \"\\e[2J10.0.0.1\"]}");
+  EXPECT_CONTAINS(listed, "'\\x1b[2J10.0.0.1' is not an IPv4 address");
+  EXPECT_EQ(listed.find('\x1b'), std::string::npos) << listed;
 }
 
 TEST(ConfigErrors, BoolsAndChoices) {

@@ -495,14 +495,17 @@ bool is_section(const std::string& path) {
 // ---------------------------------------------------------------------------------------------
 // Values of keys, for messages and for describe_config().
 
-// A text as a YAML single-quoted scalar, which reads back to the same text.
-std::string quoted(const std::string& text) {
+// A text as a YAML single-quoted scalar, which reads back to the same text (describe_config);
+// messages quote texts with message_quote, which escapes what a terminal would act on.
+std::string quoted(std::string_view text) {
   std::string s = "'";
   for (char ch : text) s += ch == '\'' ? std::string("''") : std::string(1, ch);
   return s + "'";
 }
 
-std::string format_value(const Param& p, const Ref& r, const Value& v) {
+using TextQuote = std::string (*)(std::string_view);
+
+std::string format_value(const Param& p, const Ref& r, const Value& v, TextQuote quote) {
   switch (r.kind) {
     case Kind::real:
     case Kind::integer:
@@ -516,10 +519,10 @@ std::string format_value(const Param& p, const Ref& r, const Value& v) {
       return i >= 0 && i < int(p.names.size()) ? p.names[i] : format_real(v[0]);
     }
     case Kind::text:
-      return quoted(v.texts.at(0));
+      return quote(v.texts.at(0));
     case Kind::text_list: {
       std::string s = "[";
-      for (std::size_t i = 0; i < v.texts.size(); ++i) s += (i ? ", " : "") + quoted(v.texts[i]);
+      for (std::size_t i = 0; i < v.texts.size(); ++i) s += (i ? ", " : "") + quote(v.texts[i]);
       return s + "]";
     }
   }
@@ -531,7 +534,7 @@ std::string kv(const Config& config, const std::string& key) {
   Config c = config;
   const Param* p = find_param(key);
   const Ref r = p->ref(c);
-  return key + " = " + format_value(*p, r, r.get());
+  return key + " = " + format_value(*p, r, r.get(), message_quote);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -674,7 +677,7 @@ const std::vector<Rule>& rules() {
 
 // The range check of one key: "" or "value: why".
 std::string check_range(const Param& p, const Ref& r, const Value& v) {
-  const std::string head = p.key + " = " + format_value(p, r, v) + ": ";
+  const std::string head = p.key + " = " + format_value(p, r, v, message_quote) + ": ";
   switch (r.kind) {
     case Kind::boolean:
       return "";
@@ -688,7 +691,7 @@ std::string check_range(const Param& p, const Ref& r, const Value& v) {
     case Kind::text:
     case Kind::text_list:
       for (const std::string& t : v.texts)
-        if (!p.text_rule.accepts(t)) return head + quoted(t) + " is not " + p.text_rule.text;
+        if (!p.text_rule.accepts(t)) return head + message_quote(t) + " is not " + p.text_rule.text;
       return "";
     case Kind::real:
     case Kind::integer:
@@ -1100,7 +1103,7 @@ std::string describe_config(const Config& config) {
       const Value mv = model->ref(c).get();
       if (mv == v && mv.texts == v.texts) line += "# ";
     }
-    line += parts.back() + ": " + format_value(p, r, v);
+    line += parts.back() + ": " + format_value(p, r, v, quoted);
     out << padded(line, kCommentColumn) << "# " << comment_of(p, r) << "\n";
   }
   out << "# Consistency rules (checked after the ranges above):\n";
