@@ -165,14 +165,17 @@ class TypedChannel : public Channel {
       if (!continued) write_csv_header(header, sample);
       pending_ += header.str();
     }
-    std::ostringstream row;
-    write_csv_row(row, sample);
+    row_.str("");
+    write_csv_row(row_, sample);
+    const std::string row = row_.str();
     // Durable writers resend what the recorder before this one had already written.
-    if (auto seen = recorded_.find(row.str()); seen != recorded_.end()) {
-      recorded_.erase(seen);
-      return;
+    if (!recorded_.empty()) {
+      if (auto seen = recorded_.find(row); seen != recorded_.end()) {
+        recorded_.erase(seen);
+        return;
+      }
     }
-    pending_ += row.str();
+    pending_ += row;
   }
 
   std::string progress() const override {
@@ -211,6 +214,7 @@ class TypedChannel : public Channel {
   std::string path_;
   std::ofstream csv_;
   std::string pending_;
+  std::ostringstream row_;  // one CSV row, its buffer kept from row to row
   std::unordered_multiset<std::string> recorded_;  // rows a restarted recorder found in its file
   std::unique_ptr<McapTopic<T>> mcap_;
   double mcap_start_ = 0;
