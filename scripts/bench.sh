@@ -177,9 +177,9 @@ section_allocations() {
     }' "$work/5.txt" "$work/60.txt"
 }
 
-# --- Peak memory of each node: a lockstep flight long enough to fill every writer's history ------
-# 1 000 s is 20 001 samples, past the 8 192 that a loop writer keeps (topics::kLoopWriterDepth):
-# after that a node's memory no longer grows. heli sim prints each node's peak RSS (VmHWM).
+# --- Peak memory of each node: a lockstep flight longer than every writer's history -------------
+# Loop writers allocate their 8 192 samples (topics::kLoopWriterDepth) at start-up; 1 000 s is
+# 20 001 samples, so what else grows with a flight shows too. heli sim prints each node's VmHWM.
 section_memory() {
   run cmake --build "$build" -j"$(nproc)" --target heli
   local work="$build/bench_memory" heli="$build/app/heli"
