@@ -359,7 +359,7 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
     keep_loop_samples(qos.resource_limits());
     // The whole history at start-up, so that its changes and payloads are not allocated sample by
     // sample while it fills (a fifth of a node's allocations a sample). It is the memory that a
-    // flight of kLoopWriterDepth samples reaches anyway: 4-8 MB a node, within 30 MB (bench.sh).
+    // flight of kLoopWriterDepth samples reaches anyway: 3-8 MB a node, within 30 MB (bench.sh).
     qos.resource_limits().allocated_samples = topics::kLoopWriterDepth;
   }
   // Readers acknowledge on a heartbeat, which a writer sends only while a sample is unacknowledged:
