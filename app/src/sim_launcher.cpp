@@ -16,6 +16,7 @@
 #include <map>
 #include <memory>
 #include <mutex>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -79,13 +80,18 @@ struct ProcThread {
   std::string wait_channel = "?";  // the kernel function it sleeps in
 };
 
+// The number after `key` ("VmHWM:") on a line of a /proc status file, or -1 on another line.
+long status_number(const std::string& line, std::string_view key) {
+  return line.compare(0, key.size(), key) == 0 ? std::atol(line.c_str() + key.size()) : -1;
+}
+
 ProcThread read_thread(const std::string& task_dir) {
   ProcThread t;
   std::ifstream status(task_dir + "/status");
   for (std::string line; std::getline(status, line);) {
     const std::size_t state = line.rfind("State:", 0) == 0 ? line.find_first_not_of(" \t", 6) : std::string::npos;
     if (state != std::string::npos) t.state = line[state];
-    if (line.rfind("voluntary_ctxt_switches:", 0) == 0) t.voluntary_switches = std::atol(line.c_str() + 24);
+    if (const long switches = status_number(line, "voluntary_ctxt_switches:"); switches >= 0) t.voluntary_switches = switches;
   }
   std::ifstream wchan(task_dir + "/wchan");
   if (std::string text; std::getline(wchan, text) && !text.empty()) t.wait_channel = text;
@@ -158,8 +164,7 @@ constexpr double kMemoryReadPeriod = 0.1;  // s
 void note_peak_memory(Child& c) {
   if (c.exited) return;
   std::ifstream status("/proc/" + std::to_string(c.pid) + "/status");
-  for (std::string line; std::getline(status, line);)
-    if (line.rfind("VmHWM:", 0) == 0) c.peak_memory_kb = std::max(c.peak_memory_kb, std::atol(line.c_str() + 6));
+  for (std::string line; std::getline(status, line);) c.peak_memory_kb = std::max(c.peak_memory_kb, status_number(line, "VmHWM:"));
 }
 
 // Reaps every child that has exited; returns the first newly exited one (or nullptr).
