@@ -41,9 +41,12 @@ bare_chain_recorded() {
   "$heli" monitor --record "$dir" --domain "$domain" --quiet >> "$log" 2>&1 &
   local recorder=$!
   sleep 2  # its readers matched, as heli sim waits for them
-  run "$build/bench/bare_chain" "$@"
-  kill -INT "$recorder"
-  wait "$recorder" || { echo "bench.sh: the recorder beside the bare chain failed, see $log" >&2; exit 1; }
+  local chain=0 recorded=0
+  "$build/bench/bare_chain" "$@" >> "$log" 2>&1 || chain=$?
+  kill -INT "$recorder"  # also when the chain failed: no recorder is left behind
+  wait "$recorder" || recorded=$?
+  [ "$chain" -eq 0 ] && [ "$recorded" -eq 0 ] ||
+    { echo "bench.sh: the recorded bare chain (exit $chain) or its recorder (exit $recorded) failed, see $log" >&2; exit 1; }
 }
 
 # --- QP solve per set: bench/bench_mpc (Google Benchmark), each solve timed in file order -------
