@@ -372,6 +372,12 @@ fdds::DataWriterQos Participant::writer_qos(topics::QosClass qos_class, const Qo
   // then contends for the writer's lock: 3-7 futex calls a lockstep sample per node. kAckDelay
   // ignores none, since a reader answers a heartbeat (sent after the sample) kAckDelay later.
   qos.reliable_writer_qos().times.nackSupressionDuration = duration(kAckDelay);
+  // Once its history is full (kLoopWriterDepth samples, 410 s of flight), a Fast DDS writer adds a
+  // heartbeat to every sample, and the controller's goes in a datagram of its own: a heartbeat and
+  // its acknowledgement per sample and reader. The periodic heartbeat above is what the writers
+  // send before the history fills; piggybacking it lowered the lockstep rate of a 2 000 s flight
+  // from 4 572-4 751 to 4 109-4 300 samples/s (3 interleaved pairs).
+  qos.reliable_writer_qos().disable_heartbeat_piggyback = true;
   common_qos(qos, qos_class, durable, data_sharing_);
   offer_liveliness(qos.liveliness(), options);
   return qos;
