@@ -228,6 +228,41 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
   expect_decisions_certified(dir + "/run");  // every decision up to the kill
 }
 
+// The sockets (inode numbers) that process `pid` holds open.
+std::set<std::string> sockets_of(pid_t pid) {
+  std::set<std::string> sockets;
+  for (const auto& fd : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/fd")) {
+    std::error_code gone;
+    const std::string target = std::filesystem::read_symlink(fd.path(), gone).string();
+    if (target.rfind("socket:", 0) == 0) sockets.insert(target);
+  }
+  return sockets;
+}
+
+// A node holds none of the launcher's sockets: they held its participant's ports (its UDP
+// sockets, inherited through fork and exec) for as long as they lived.
+TEST(EndToEnd, NoNodeHoldsTheLaunchersSockets) {
+  const std::string dir = test::make_test_dir("fds");
+  const std::string scenario = test::write_file(dir + "/long.yaml", "duration: 600\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process sim({"sim", "--lockstep", "--no-plot", "--config", domain_config(dir, 185), "--scenario", scenario, "--record",
+               dir + "/run"},
+              dir, "sim");
+  for (int i = 0; i < 2000 && sim.err().find("[plant] info: running") == std::string::npos; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  const std::set<std::string> launchers = sockets_of(sim.pid());
+  ASSERT_FALSE(launchers.empty()) << "the launcher's participant has sockets";
+  for (const char* role : {"plant", "estimator", "controller", "scenario", "monitor"}) {
+    const pid_t node = child_with_role(sim.pid(), role);
+    ASSERT_GT(node, 0) << role << ":\n" << sim.err();
+    std::vector<std::string> shared;
+    const std::set<std::string> own = sockets_of(node);
+    std::set_intersection(own.begin(), own.end(), launchers.begin(), launchers.end(), std::back_inserter(shared));
+    EXPECT_TRUE(shared.empty()) << role << " holds " << shared.size() << " of the launcher's " << launchers.size() << " sockets";
+  }
+  ASSERT_TRUE(sim.wait(120));
+  EXPECT_EQ(sim.exit_code(), 0) << sim.err();
+}
+
 // The data-sharing segments in /dev/shm of the writers of process `pid` (Fast DDS 2.9 puts the
 // low 16 bits of the pid into bytes 4 and 5 of a participant's GUID prefix, which names them).
 std::vector<std::string> data_sharing_segments_of(pid_t pid) {

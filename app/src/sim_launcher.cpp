@@ -126,7 +126,9 @@ void raise_priority(int nice) {
 // A lockstep node has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it
 // starved the real-time runs beside it (a board-sim 200 ms without frames, a plant without
 // commands), so it takes kLockstepNodeNice. Every node gets a session of its own: the launcher
-// stops its children itself, so they need not share its terminal's signals.
+// stops its children itself, so they need not share its terminal's signals. A node keeps only
+// stdin, stdout and stderr of the launcher's files: Fast DDS opens its sockets without
+// close-on-exec, and every node held the launcher's participant's ports open.
 pid_t spawn(const std::string& exe, const Child& c) {
   std::vector<char*> argv;
   argv.push_back(const_cast<char*>(exe.c_str()));
@@ -134,6 +136,7 @@ pid_t spawn(const std::string& exe, const Child& c) {
   argv.push_back(nullptr);
   const pid_t pid = fork();
   if (pid == 0) {
+    close_range(3, ~0U, 0);
     setsid();
     raise_priority(c.on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice);
     execv(exe.c_str(), argv.data());
