@@ -33,6 +33,18 @@ bare_chain_figures() {
     print rate + 0, without + 0, median + 0, p99 + 0, max + 0 }'
 }
 
+# The median of each column of the lines of numbers on stdin (an odd count of lines).
+column_medians() {
+  awk '{ for (i = 1; i <= NF; ++i) v[i, NR] = $i; columns = NF }
+       END {
+         for (i = 1; i <= columns; ++i) {
+           for (a = 1; a <= NR; ++a) s[a] = v[i, a]
+           for (a = 2; a <= NR; ++a) for (b = a; b > 1 && s[b - 1] > s[b]; --b) { t = s[b]; s[b] = s[b - 1]; s[b - 1] = t }
+           printf "%s%s", s[int((NR + 1) / 2)], i < columns ? " " : "\n"
+         }
+       }'
+}
+
 # Runs bench/bare_chain ARGS... while a recorder (heli monitor --record, as heli sim starts it)
 # records its domain DOMAIN (the first argument): what heli's recorder adds to the bare hops.
 bare_chain_recorded() {
@@ -120,21 +132,33 @@ section_realtime() {
 
 # --- Lockstep: heli sim (recorder on) against its baseline, the bare 3-hop chain, in one run -----
 # The bare chain (bench/bare_chain) passes heli's samples through 3 processes with heli's QoS and
-# transport and does nothing else: what heli's nodes add is the difference.
+# transport and does nothing else: what heli's nodes add is the difference. A default flight
+# takes a quarter of a second, where one stall of this machine moves its rate by several per
+# cent: each figure is the median of lockstep_rounds rounds, each round one flight of each of the three.
+lockstep_rounds=5
 section_lockstep() {
   run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
   local work="$build/bench_lockstep" heli="$build/app/heli"
   rm -rf "$work" && mkdir -p "$work"
   printf 'dds: {domain: 174}\n' > "$work/lockstep.yaml"
-  run "$heli" sim --config "$work/lockstep.yaml" --no-plot --record "$work/run"
-  grep '\[plant\] info: finished: flew' "$log" | tail -1 | sed -E 's/.*\(([0-9]+) samples\/s\).*median ([0-9]+) us, p99 ([0-9]+) us.*/\1 \2 \3/' |
+  local flights="" bare="" recorded=""
+  for _ in $(seq "$lockstep_rounds"); do
+    run "$heli" sim --config "$work/lockstep.yaml" --no-plot --record "$work/run" --overwrite
+    flights+="$(grep '\[plant\] info: finished: flew' "$log" | tail -1 |
+                sed -E 's/.*\(([0-9]+) samples\/s\).*median ([0-9]+) us, p99 ([0-9]+) us.*/\1 \2 \3/')"$'\n'
+    run "$build/bench/bare_chain" 175 1201 reliable
+    bare+="$(bare_chain_figures)"$'\n'
+    bare_chain_recorded 180 1201 reliable
+    recorded+="$(bare_chain_figures)"$'\n'
+  done
+  printf '%s' "$flights" | column_medians |
     awk '{ printf "| lockstep, heli sim with its recorder | %d | | | samples/s |\n", $1
            printf "| lockstep round trip, heli sim (measurement -> command) | %d | %d | | us |\n", $2, $3 }'
-  run "$build/bench/bare_chain" 175 1201 reliable
-  bare_chain_figures | awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
-                              printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $3, $4, $5 }'
-  bare_chain_recorded 180 1201 reliable
-  bare_chain_figures | awk '{ printf "| lockstep, bare 3-hop Fast DDS chain, recorded by heli monitor | %d | | | samples/s |\n", $1 }'
+  printf '%s' "$bare" | column_medians |
+    awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
+           printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $3, $4, $5 }'
+  printf '%s' "$recorded" | column_medians |
+    awk '{ printf "| lockstep, bare 3-hop Fast DDS chain, recorded by heli monitor | %d | | | samples/s |\n", $1 }'
 }
 
 # --- One Bullet physics step of the plant: clear of the pitch stops and on a stop -------------
