@@ -54,7 +54,6 @@ struct Child {
   std::vector<std::string> args;
   int failure_code = 1;    // the launcher's exit code when this node fails
   bool essential = false;  // the flight cannot go on without it (plant, gateway, board)
-  bool on_wall_clock = true;  // in a real-time or board run, with deadlines: kNodeNice, else kLockstepNodeNice
   pid_t pid = -1;
   bool exited = false;
   int status = 0;
@@ -123,27 +122,38 @@ void raise_priority(int nice) {
   setpriority(PRIO_PROCESS, 0, nice);
 }
 
-// A lockstep node has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it
-// starved the real-time runs beside it (a board-sim 200 ms without frames, a plant without
-// commands), so it takes kLockstepNodeNice. Every node gets a session of its own: the launcher
-// stops its children itself, so they need not share its terminal's signals. A node keeps only
-// stdin, stdout and stderr of the launcher's files: Fast DDS opens its sockets without
-// close-on-exec, and every node held the launcher's participant's ports open.
-pid_t spawn(const std::string& exe, const Child& c) {
-  std::vector<char*> argv;
-  argv.push_back(const_cast<char*>(exe.c_str()));
-  for (const auto& a : c.args) argv.push_back(const_cast<char*>(a.c_str()));
-  argv.push_back(nullptr);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    close_range(3, ~0U, 0);
-    setsid();
-    raise_priority(c.on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice);
-    execv(exe.c_str(), argv.data());
-    _exit(127);
+// Starts the nodes of one run: this executable, at the nice the run calls for. A lockstep node
+// has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it starved the
+// real-time runs beside it (a board-sim 200 ms without frames, a plant without commands), so it
+// takes kLockstepNodeNice. Every node gets a session of its own: the launcher stops its children
+// itself, so they need not share its terminal's signals. A node keeps only stdin, stdout and
+// stderr of the launcher's files: Fast DDS opens its sockets without close-on-exec, and every
+// node held the launcher's participant's ports open.
+class NodeSpawner {
+ public:
+  explicit NodeSpawner(bool on_wall_clock)
+      : exe_(self_executable()), nice_(on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice) {}
+
+  pid_t spawn(const Child& c) const {
+    std::vector<char*> argv;
+    argv.push_back(const_cast<char*>(exe_.c_str()));
+    for (const auto& a : c.args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    const pid_t pid = fork();
+    if (pid == 0) {
+      close_range(3, ~0U, 0);
+      setsid();
+      raise_priority(nice_);
+      execv(exe_.c_str(), argv.data());
+      _exit(127);
+    }
+    return pid;
   }
-  return pid;
-}
+
+ private:
+  std::string exe_;
+  int nice_;
+};
 
 std::string describe_exit(int status) {
   if (WIFSIGNALED(status)) return std::string("was killed by signal ") + std::to_string(WTERMSIG(status)) + " (" + strsignal(WTERMSIG(status)) + ")";
@@ -444,7 +454,7 @@ void restart_recorder_args(std::vector<std::string>& args) {
 }
 
 // Sends a due fault; a restart kills and spawns the node again (the watch forgets the old one).
-void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe, double run_time,
+void inject(const Fault& f, Child& c, DomainWatch& watch, const NodeSpawner& spawner, double run_time,
             spdlog::logger& log) {
   log.warn("--fault {} at t = {:.2f} s: {} the {} (pid {})", f.text, run_time, action_name(f.action), c.name, c.pid);
   if (c.exited && f.action != FaultAction::restart) return;  // nothing left to signal
@@ -471,7 +481,7 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const std::string& exe
       c.exited = c.killed_by_fault = false;
       c.stopped_by.clear();
       if (c.name == "recorder") restart_recorder_args(c.args);
-      c.pid = spawn(exe, c);
+      c.pid = spawner.spawn(c);
       log.warn("the {} restarted (pid {})", c.name, c.pid);
       return;
   }
@@ -648,7 +658,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   std::filesystem::create_directories(dir);
   std::ofstream(config_file) << describe_config(run_config(config, options));
   write_scenario(scenario_file, scenario);
-  const std::string exe = self_executable();
+  const NodeSpawner spawner(on_board || !options.lockstep);  // a run with deadlines
   install_stop_handlers();
   const char* kind = on_board ? (options.rig == Rig::board ? "board" : "virtual-board") : options.lockstep ? "lockstep" : "real-time";
   log->info("{} run of {} s ({}), recording to {}", kind, scenario.duration,
@@ -660,10 +670,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const double started = wall_seconds();
   double deadline = started + time_limit;
   const StaleSegmentSweep sweep(config.dds.transport != DdsTransport::udp, *log);
-  for (Child& c : children) {
-    c.on_wall_clock = on_board || !options.lockstep;
-    c.pid = spawn(exe, c);
-  }
+  for (Child& c : children) c.pid = spawner.spawn(c);
 
   Child& driver = *find(children, on_board ? "gateway" : "plant");
   std::vector<bool> injected(options.faults.size(), false);
@@ -679,7 +686,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       if (injected[i] || !watch.flying() || watch.run_time() < f.at - 1e-9) continue;
       injected[i] = true;
       Child& target = *find(children, f.node);
-      inject(f, target, watch, exe, watch.run_time(), *log);
+      inject(f, target, watch, spawner, watch.run_time(), *log);
       if (f.action == FaultAction::restart && target.essential) deadline = wall_seconds() + time_limit;
     }
     Child* done = reap(children);
