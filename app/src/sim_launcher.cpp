@@ -76,7 +76,6 @@ constexpr double kFrozenConfirm = 0.25;
 struct ProcThread {
   char state = '?';              // R running, S sleeping, D in I/O, T stopped, t traced, ...
   long voluntary_switches = -1;  // how often it went to sleep by itself
-  std::string wait_channel = "?";  // the kernel function it sleeps in
 };
 
 // The number after `key` ("VmHWM:") on a line of a /proc status file, or -1 on another line.
@@ -92,9 +91,14 @@ ProcThread read_thread(const std::string& task_dir) {
     if (state != std::string::npos) t.state = line[state];
     if (const long switches = status_number(line, "voluntary_ctxt_switches:"); switches >= 0) t.voluntary_switches = switches;
   }
-  std::ifstream wchan(task_dir + "/wchan");
-  if (std::string text; std::getline(wchan, text) && !text.empty()) t.wait_channel = text;
   return t;
+}
+
+// The kernel function a thread sleeps in, or "?".
+std::string wait_channel(const std::string& task_dir) {
+  std::ifstream wchan(task_dir + "/wchan");
+  std::string text;
+  return std::getline(wchan, text) && !text.empty() ? text : "?";
 }
 
 std::string task_dir(pid_t pid, pid_t tid) { return "/proc/" + std::to_string(pid) + "/task/" + std::to_string(tid); }
@@ -197,11 +201,11 @@ std::string where_threads_wait(pid_t pid) {
   std::string main;
   std::error_code error;
   for (std::filesystem::directory_iterator task(proc, error), end; !error && task != end; task.increment(error)) {
-    const ProcThread t = read_thread(task->path().string());
+    const std::string dir = task->path().string();
     if (task->path().filename() != std::to_string(pid))
-      ++others[t.wait_channel];
+      ++others[wait_channel(dir)];
     else
-      main = std::string("main thread ") + t.state + " in " + t.wait_channel;
+      main = std::string("main thread ") + read_thread(dir).state + " in " + wait_channel(dir);
   }
   int count = 0;
   std::string listed;
