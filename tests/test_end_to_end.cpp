@@ -3,7 +3,9 @@
 // killed controller brings the motors to 0 within the 200 ms command timeout.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <regex>
 
 #include "heli/controller/qp_file.hpp"
@@ -228,10 +230,12 @@ TEST(EndToEnd, TheLauncherNamesTheNodeThatDied) {
   expect_decisions_certified(dir + "/run");  // every decision up to the kill
 }
 
-// The sockets (inode numbers) that process `pid` holds open.
+// The sockets (inode numbers) that process `pid` holds open beyond stdin, stdout and stderr, which
+// a node shares with the launcher by design.
 std::set<std::string> sockets_of(pid_t pid) {
   std::set<std::string> sockets;
   for (const auto& fd : std::filesystem::directory_iterator("/proc/" + std::to_string(pid) + "/fd")) {
+    if (std::stoi(fd.path().filename().string()) <= 2) continue;
     std::error_code gone;
     const std::string target = std::filesystem::read_symlink(fd.path(), gone).string();
     if (target.rfind("socket:", 0) == 0) sockets.insert(target);
@@ -247,8 +251,7 @@ TEST(EndToEnd, NoNodeHoldsTheLaunchersSockets) {
   Process sim({"sim", "--lockstep", "--no-plot", "--config", domain_config(dir, 185), "--scenario", scenario, "--record",
                dir + "/run"},
               dir, "sim");
-  for (int i = 0; i < 2000 && sim.err().find("[plant] info: running") == std::string::npos; ++i)
-    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  ASSERT_TRUE(test::when_logged(sim, "[plant] info: running", 60)) << sim.err();
   const std::set<std::string> launchers = sockets_of(sim.pid());
   ASSERT_FALSE(launchers.empty()) << "the launcher's participant has sockets";
   for (const char* role : {"plant", "estimator", "controller", "scenario", "monitor"}) {

@@ -191,6 +191,24 @@ TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {
   EXPECT_EQ(per_epoch[last_epoch], 101u) << "the new plant flew the whole 5 s";
 }
 
+// A node that cannot be started (its fork fails, as at the user's process limit) ends the run
+// with its own code, and the nodes started before it exit on the SIGTERM that stops them: one
+// stopped between its fork and its exec lost the signal and ran on until it was killed 5 s later.
+TEST(Supervision, ANodeThatCannotBeStartedEndsTheRunWithItsCodeAndTheOthersStopOnTheirSigterm) {
+  const std::string dir = test::make_test_dir("fork-fails");
+  const std::string config = domain_config(dir, 186);
+  setenv("LD_PRELOAD", HELI_FAIL_FORK_LIBRARY, 1);  // for heli sim, which Process starts
+  setenv("HELI_FAIL_FORK_AT", "5", 1);               // plant, estimator, controller, setpoints, recorder
+  Process sim({"sim", "--config", config, "--no-plot", "--record", dir + "/run"}, dir, "sim");
+  unsetenv("LD_PRELOAD");
+  unsetenv("HELI_FAIL_FORK_AT");
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 14) << sim.err();
+  EXPECT_NE(sim.err().find("cannot start the recorder: fork: Resource temporarily unavailable"), std::string::npos)
+      << sim.err();
+  EXPECT_EQ(sim.err().find("did not exit within"), std::string::npos) << sim.err();
+}
+
 // The hot standby is a node of the run like the others: frozen, it is named with its own code.
 TEST(Supervision, AFrozenStandbyIsNamedWithItsCode) {
   const std::string dir = test::make_test_dir("frozen-standby");

@@ -5,10 +5,12 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <filesystem>
 #include <fstream>
@@ -135,28 +137,50 @@ void raise_priority(int nice) {
 // node held the launcher's participant's ports open.
 class NodeSpawner {
  public:
-  explicit NodeSpawner(bool on_wall_clock)
-      : exe_(self_executable()), nice_(on_wall_clock ? heli::kNodeNice : heli::kLockstepNodeNice) {}
+  NodeSpawner(bool on_wall_clock, spdlog::logger& log)
+      : exe_(self_executable()),
+        nice_(on_wall_clock ? kNodeNice : kLockstepNodeNice),
+        open_max_(int(sysconf(_SC_OPEN_MAX))),
+        log_(log) {}
 
-  pid_t spawn(const Child& c) const {
+  // A node that cannot be forked keeps pid -1: collect() reports it as exited (code 127, as a
+  // failed exec), and send_signal() sends it nothing (kill(-1) would signal every process).
+  // Signals stay blocked from the fork until the child has the default handlers back: a SIGTERM
+  // between fork and exec ran the launcher's stop handler in the child and was lost at the exec,
+  // so a node stopped just after its start ran on until it was killed 5 s later.
+  void start(Child& c) const {
     std::vector<char*> argv;
     argv.push_back(const_cast<char*>(exe_.c_str()));
     for (const auto& a : c.args) argv.push_back(const_cast<char*>(a.c_str()));
     argv.push_back(nullptr);
-    const pid_t pid = fork();
-    if (pid == 0) {
-      close_range(3, ~0U, 0);
-      setsid();
-      raise_priority(nice_);
-      execv(exe_.c_str(), argv.data());
-      _exit(127);
-    }
-    return pid;
+    sigset_t all, before;
+    sigfillset(&all);
+    pthread_sigmask(SIG_BLOCK, &all, &before);
+    c.pid = fork();
+    const int fork_error = errno;
+    if (c.pid == 0) exec_node(argv.data(), before);
+    pthread_sigmask(SIG_SETMASK, &before, nullptr);
+    if (c.pid < 0) log_.error("cannot start the {}: fork: {}", c.name, std::strerror(fork_error));
   }
 
  private:
+  [[noreturn]] void exec_node(char* const* argv, const sigset_t& mask) const {
+    // close_range needs Linux 5.9 and may be refused by a container's seccomp filter.
+    if (close_range(3, ~0U, 0) != 0)
+      for (int fd = 3; fd < open_max_; ++fd) close(fd);
+    setsid();
+    raise_priority(nice_);
+    std::signal(SIGINT, SIG_DFL);
+    std::signal(SIGTERM, SIG_DFL);
+    pthread_sigmask(SIG_SETMASK, &mask, nullptr);
+    execv(exe_.c_str(), argv);
+    _exit(127);
+  }
+
   std::string exe_;
   int nice_;
+  int open_max_;
+  spdlog::logger& log_;
 };
 
 std::string describe_exit(int status) {
@@ -166,10 +190,18 @@ std::string describe_exit(int status) {
 
 bool succeeded(const Child& c) { return c.exited && WIFEXITED(c.status) && WEXITSTATUS(c.status) == 0; }
 
+void send_signal(const Child& c, int sig) {
+  if (c.pid > 0) kill(c.pid, sig);
+}
+
 // Reaps the child if it has exited (or, with `block`, once it has). A stopped child is not
 // reported (no WUNTRACED): the heartbeat tells about those.
 bool collect(Child& c, bool block) {
-  if (waitpid(c.pid, &c.status, block ? 0 : WNOHANG) != c.pid) return false;
+  if (c.pid < 0) {
+    c.status = 127 << 8;
+  } else if (waitpid(c.pid, &c.status, block ? 0 : WNOHANG) != c.pid) {
+    return false;
+  }
   c.exited = true;
   return true;
 }
@@ -231,8 +263,8 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
   for (Child& c : children)
     if (!c.exited && selected(c)) {
       note_peak_memory(c);
-      kill(c.pid, SIGTERM);
-      kill(c.pid, SIGCONT);
+      send_signal(c, SIGTERM);
+      send_signal(c, SIGCONT);
     }
   const double deadline = wall_seconds() + grace;
   for (;;) {
@@ -247,7 +279,7 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
     if (!c.exited && selected(c)) {
       log.error("the {} (pid {}) did not exit within {:g} s of SIGTERM: killing it ({})", c.name, c.pid, grace,
                 where_threads_wait(c.pid));
-      kill(c.pid, SIGKILL);
+      send_signal(c, SIGKILL);
     }
   for (Child& c : children)
     if (!c.exited && selected(c)) collect(c, true);
@@ -255,7 +287,7 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
 
 // A frozen node does not react to SIGTERM: it is killed at once, then the others stopped.
 void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logger& log) {
-  kill(frozen.pid, SIGKILL);
+  send_signal(frozen, SIGKILL);
   collect(frozen, true);
   stop(children, {}, 5.0, log);
 }
@@ -465,27 +497,27 @@ void inject(const Fault& f, Child& c, DomainWatch& watch, const NodeSpawner& spa
   switch (f.action) {
     case FaultAction::kill:
       c.killed_by_fault = true;
-      kill(c.pid, SIGKILL);
+      send_signal(c, SIGKILL);
       return;
     case FaultAction::stop:
       c.stopped_by = f.text;
-      kill(c.pid, SIGSTOP);
+      send_signal(c, SIGSTOP);
       return;
     case FaultAction::cont:
       c.stopped_by.clear();
-      kill(c.pid, SIGCONT);
+      send_signal(c, SIGCONT);
       return;
     case FaultAction::restart:  // also a node that an earlier fault killed
       if (!c.exited) {
         note_peak_memory(c);
-        kill(c.pid, SIGKILL);
+        send_signal(c, SIGKILL);
         collect(c, true);
       }
       watch.forget(c.name);
       c.exited = c.killed_by_fault = false;
       c.stopped_by.clear();
       if (c.name == "recorder") restart_recorder_args(c.args);
-      c.pid = spawner.spawn(c);
+      spawner.start(c);
       log.warn("the {} restarted (pid {})", c.name, c.pid);
       return;
   }
@@ -526,7 +558,7 @@ bool hand_over_to_standby(std::vector<Child>& children, Child& failed, const Dom
   Child* standby = find(children, "standby");
   if (failed.name != "controller" || !watch.flying() || standby == nullptr || standby->exited) return false;
   if (!failed.exited) {
-    kill(failed.pid, SIGKILL);
+    send_signal(failed, SIGKILL);
     collect(failed, true);
   }
   failed.replaced = true;
@@ -662,7 +694,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   std::filesystem::create_directories(dir);
   std::ofstream(config_file) << describe_config(run_config(config, options));
   write_scenario(scenario_file, scenario);
-  const NodeSpawner spawner(on_board || !options.lockstep);  // a run with deadlines
+  const NodeSpawner spawner(on_board || !options.lockstep, *log);  // on_wall_clock: a run with deadlines
   install_stop_handlers();
   const char* kind = on_board ? (options.rig == Rig::board ? "board" : "virtual-board") : options.lockstep ? "lockstep" : "real-time";
   log->info("{} run of {} s ({}), recording to {}", kind, scenario.duration,
@@ -674,7 +706,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   const double started = wall_seconds();
   double deadline = started + time_limit;
   const StaleSegmentSweep sweep(config.dds.transport != DdsTransport::udp, *log);
-  for (Child& c : children) c.pid = spawner.spawn(c);
+  for (Child& c : children) spawner.start(c);
 
   Child& driver = *find(children, on_board ? "gateway" : "plant");
   std::vector<bool> injected(options.faults.size(), false);
