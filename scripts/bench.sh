@@ -33,6 +33,16 @@ bare_chain_figures() {
     print rate + 0, without + 0, median + 0, p99 + 0, max + 0 }'
 }
 
+# "RATE MEDIAN P99" of heli sim's last lockstep flight in the log (the plant's summary):
+#   finished: flew N samples in S s (R samples/s); measurement->command latency median M us, p99 P us
+flight_figures() {
+  local line
+  line="$(grep '\[plant\] info: finished: flew' "$log" | tail -1)" || true
+  [[ "$line" =~ \(([0-9]+)\ samples/s\).*median\ ([0-9]+)\ us,\ p99\ ([0-9]+)\ us ]] ||
+    { echo "bench.sh: no rate and latency of heli sim's flight in $log" >&2; exit 1; }
+  echo "${BASH_REMATCH[1]} ${BASH_REMATCH[2]} ${BASH_REMATCH[3]}"
+}
+
 # The median of each column of the lines of numbers on stdin (an odd count of lines).
 column_medians() {
   awk '{ for (i = 1; i <= NF; ++i) v[i, NR] = $i; columns = NF }
@@ -134,22 +144,21 @@ section_realtime() {
 # The bare chain (bench/bare_chain) passes heli's samples through 3 processes with heli's QoS and
 # transport and does nothing else: what heli's nodes add is the difference. A default flight
 # takes a quarter of a second, where one stall of this machine moves its rate by several per
-# cent: each figure is the median of lockstep_rounds rounds, each round one flight of each of the three.
+# cent: each figure is the median of lockstep_rounds rounds of one flight of each of the three.
 lockstep_rounds=5
 section_lockstep() {
   run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
   local work="$build/bench_lockstep" heli="$build/app/heli"
   rm -rf "$work" && mkdir -p "$work"
   printf 'dds: {domain: 174}\n' > "$work/lockstep.yaml"
-  local flights="" bare="" recorded=""
+  local flights="" bare="" chain_recorded=""
   for _ in $(seq "$lockstep_rounds"); do
     run "$heli" sim --config "$work/lockstep.yaml" --no-plot --record "$work/run" --overwrite
-    flights+="$(grep '\[plant\] info: finished: flew' "$log" | tail -1 |
-                sed -E 's/.*\(([0-9]+) samples\/s\).*median ([0-9]+) us, p99 ([0-9]+) us.*/\1 \2 \3/')"$'\n'
+    flights+="$(flight_figures)"$'\n'
     run "$build/bench/bare_chain" 175 1201 reliable
     bare+="$(bare_chain_figures)"$'\n'
     bare_chain_recorded 180 1201 reliable
-    recorded+="$(bare_chain_figures)"$'\n'
+    chain_recorded+="$(bare_chain_figures)"$'\n'
   done
   printf '%s' "$flights" | column_medians |
     awk '{ printf "| lockstep, heli sim with its recorder | %d | | | samples/s |\n", $1
@@ -157,7 +166,7 @@ section_lockstep() {
   printf '%s' "$bare" | column_medians |
     awk '{ printf "| lockstep, bare 3-hop Fast DDS chain | %d | | | samples/s |\n", $1
            printf "| lockstep round trip, bare chain | %d | %d | %d | us |\n", $3, $4, $5 }'
-  printf '%s' "$recorded" | column_medians |
+  printf '%s' "$chain_recorded" | column_medians |
     awk '{ printf "| lockstep, bare 3-hop Fast DDS chain, recorded by heli monitor | %d | | | samples/s |\n", $1 }'
 }
 
