@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <chrono>
+#include <fstream>
 #include <map>
 #include <optional>
 #include <set>
@@ -207,6 +208,38 @@ TEST(Supervision, ANodeThatCannotBeStartedEndsTheRunWithItsCodeAndTheOthersStopO
   EXPECT_NE(sim.err().find("cannot start the recorder: fork: Resource temporarily unavailable"), std::string::npos)
       << sim.err();
   EXPECT_EQ(sim.err().find("did not exit within"), std::string::npos) << sim.err();
+}
+
+// Whether process `pid` is gone: exited and reaped, or a zombie.
+bool gone(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string skip, state;
+  if (!(stat >> skip >> skip >> state)) return true;
+  return state == "Z";
+}
+
+// A launcher that dies (kill -9, the OOM killer) takes its nodes with it: the kernel sends each
+// SIGTERM, and it stops as if the launcher had stopped it (the recorder closes its MCAP file).
+// Before, they flew the rest of the run unsupervised.
+TEST(Supervision, AKilledLauncherTakesItsNodesWithIt) {
+  const std::string dir = test::make_test_dir("launcher-killed");
+  Process sim({"sim", "--realtime", "--no-plot", "--config", domain_config(dir, 187), "--scenario", scenario_file(dir, 60),
+               "--record", dir + "/run"},
+              dir, "sim");
+  ASSERT_TRUE(when_logged(sim, "[plant] info: running", 60)) << sim.err();
+  std::map<std::string, pid_t> nodes;
+  for (const char* role : {"plant", "estimator", "controller", "scenario", "monitor"}) {
+    nodes[role] = test::child_with_role(sim.pid(), role);
+    ASSERT_GT(nodes[role], 0) << role;
+  }
+  kill(sim.pid(), SIGKILL);
+  ASSERT_TRUE(sim.wait(10));
+  for (const auto& [role, pid] : nodes) {
+    for (int i = 0; i < 1000 && !gone(pid); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    EXPECT_TRUE(gone(pid)) << role << " (pid " << pid << ") outlived the launcher by 10 s";
+    if (!gone(pid)) kill(pid, SIGKILL);
+  }
+  EXPECT_TRUE(when_logged(sim, "[recorder] info: wrote " + dir + "/run/run.mcap", 1)) << sim.err();
 }
 
 // The hot standby is a node of the run like the others: frozen, it is named with its own code.

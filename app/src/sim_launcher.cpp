@@ -1,5 +1,6 @@
 #include "sim_launcher.hpp"
 
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -134,13 +135,17 @@ void raise_priority(int nice) {
 // takes kLockstepNodeNice. Every node gets a session of its own: the launcher stops its children
 // itself, so they need not share its terminal's signals. A node keeps only stdin, stdout and
 // stderr of the launcher's files: Fast DDS opens its sockets without close-on-exec, and every
-// node held the launcher's participant's ports open.
+// node held the launcher's participant's ports open. A node outlives no launcher: when the
+// launcher dies (kill -9, the OOM killer), the kernel sends each node SIGTERM, and it stops as if
+// the launcher had stopped it (the gateway disarms the board). Left alone, they flew the rest of
+// the run unsupervised: no frozen-node check, no time limit.
 class NodeSpawner {
  public:
   NodeSpawner(bool on_wall_clock, spdlog::logger& log)
       : exe_(self_executable()),
         nice_(on_wall_clock ? kNodeNice : kLockstepNodeNice),
         open_max_(int(sysconf(_SC_OPEN_MAX))),
+        launcher_(getpid()),
         log_(log) {}
 
   // A node that cannot be forked keeps pid -1: collect() reports it as exited (code 127, as a
@@ -165,6 +170,8 @@ class NodeSpawner {
 
  private:
   [[noreturn]] void exec_node(char* const* argv, const sigset_t& mask) const {
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != launcher_) _exit(127);  // the launcher died before the line above
     // close_range needs Linux 5.9 and may be refused by a container's seccomp filter.
     if (close_range(3, ~0U, 0) != 0)
       for (int fd = 3; fd < open_max_; ++fd) close(fd);
@@ -180,6 +187,7 @@ class NodeSpawner {
   std::string exe_;
   int nice_;
   int open_max_;
+  pid_t launcher_;
   spdlog::logger& log_;
 };
 
