@@ -59,10 +59,10 @@ heli_test(test_board_check heli_protocol)
 add_dependencies(test_board_check heli)
 heli_test(test_supervision ISOLATED heli_monitor)
 add_dependencies(test_supervision heli)
-add_library(fail_fork SHARED fail_fork.cpp)
-target_link_libraries(fail_fork PRIVATE ${CMAKE_DL_LIBS})
-add_dependencies(test_supervision fail_fork)
-target_compile_definitions(test_supervision PRIVATE HELI_FAIL_FORK_LIBRARY="$<TARGET_FILE:fail_fork>")
+add_library(launcher_faults SHARED launcher_faults.cpp)
+target_link_libraries(launcher_faults PRIVATE ${CMAKE_DL_LIBS})
+add_dependencies(test_supervision launcher_faults)
+target_compile_definitions(test_supervision PRIVATE HELI_LAUNCHER_FAULTS="$<TARGET_FILE:launcher_faults>")
 
 # The firmware cross build (K64F + QEMU images, their checks, the QEMU bench) as one test.
 add_test(NAME firmware_cross_build

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <map>
 #include <optional>
+#include <regex>
 #include <set>
 
 #include "e2e_support.hpp"
@@ -192,22 +193,54 @@ TEST(Supervision, ARestartedPlantFliesANewEpochAndTheRecordingHoldsBoth) {
   EXPECT_EQ(per_epoch[last_epoch], 101u) << "the new plant flew the whole 5 s";
 }
 
+// `heli ARGS` with one fault of tests/launcher_faults.cpp (`variable` = `value`) preloaded into it
+// and every process it starts.
+Process with_launcher_fault(const char* variable, const char* value, const std::vector<std::string>& args,
+                            const std::string& dir) {
+  struct Preloaded {  // for the Process started below, not for this test's later ones
+    Preloaded(const char* variable, const char* value) : variable(variable) {
+      setenv("LD_PRELOAD", HELI_LAUNCHER_FAULTS, 1);
+      setenv(variable, value, 1);
+    }
+    ~Preloaded() {
+      unsetenv("LD_PRELOAD");
+      unsetenv(variable);
+    }
+    const char* variable;
+  } preloaded(variable, value);
+  return Process(args, dir, "sim");
+}
+
 // A node that cannot be started (its fork fails, as at the user's process limit) ends the run
 // with its own code, and the nodes started before it exit on the SIGTERM that stops them: one
 // stopped between its fork and its exec lost the signal and ran on until it was killed 5 s later.
 TEST(Supervision, ANodeThatCannotBeStartedEndsTheRunWithItsCodeAndTheOthersStopOnTheirSigterm) {
   const std::string dir = test::make_test_dir("fork-fails");
   const std::string config = domain_config(dir, 186);
-  setenv("LD_PRELOAD", HELI_FAIL_FORK_LIBRARY, 1);  // for heli sim, which Process starts
-  setenv("HELI_FAIL_FORK_AT", "5", 1);               // plant, estimator, controller, setpoints, recorder
-  Process sim({"sim", "--config", config, "--no-plot", "--record", dir + "/run"}, dir, "sim");
-  unsetenv("LD_PRELOAD");
-  unsetenv("HELI_FAIL_FORK_AT");
+  Process sim = with_launcher_fault("HELI_FAIL_FORK_AT", "5",  // plant, estimator, controller, setpoints, recorder
+                                    {"sim", "--config", config, "--no-plot", "--record", dir + "/run"}, dir);
   ASSERT_TRUE(sim.wait(60));
   EXPECT_EQ(sim.exit_code(), 14) << sim.err();
   EXPECT_NE(sim.err().find("cannot start the recorder: fork: Resource temporarily unavailable"), std::string::npos)
       << sim.err();
   EXPECT_EQ(sim.err().find("did not exit within"), std::string::npos) << sim.err();
+}
+
+// A node that ignores SIGTERM (here the estimator, which runs until it is stopped) does not hang
+// the launcher: it is killed once the 5 s grace ends, the run ends with its code, and the log says
+// where its threads were waiting, so that the hang can be found afterwards.
+TEST(Supervision, ANodeThatIgnoresSigtermIsKilledAndTheLogSaysWhereItsThreadsWaited) {
+  const std::string dir = test::make_test_dir("ignores-sigterm");
+  const std::string config = domain_config(dir, 188);
+  Process sim = with_launcher_fault("HELI_IGNORE_SIGTERM_IN", "estimator",
+                                    {"sim", "--config", config, "--scenario", scenario_file(dir, 3), "--no-plot", "--record",
+                                     dir + "/run"},
+                                    dir);
+  ASSERT_TRUE(sim.wait(60));
+  EXPECT_EQ(sim.exit_code(), 11) << sim.err();
+  const std::regex named(R"(the estimator \(pid \d+\) did not exit within 5 s of SIGTERM: killing it \(main thread [A-Z] in \S+; \d+ others: \d+ in )");
+  EXPECT_TRUE(std::regex_search(sim.err(), named)) << sim.err();
+  EXPECT_NE(sim.err().find("the estimator was killed by signal 9"), std::string::npos) << sim.err();
 }
 
 // Whether process `pid` is gone: exited and reaped, or a zombie.
