@@ -137,6 +137,26 @@ TEST(BoardEndToEnd, AnUnpluggedUartPutsTheBoardInFailsafeAndTheGatewayReconnects
   expect_decisions_certified(dir + "/run");
 }
 
+// A gateway started by hand in a terminal that is then closed (SIGHUP) stops as on Ctrl-C: it
+// disarms the board and exits 0. By default the hangup killed it on the spot, and the board flew
+// on its last command until its own link timeout.
+TEST(BoardEndToEnd, AHangupStopsTheGatewayWhichDisarmsTheBoard) {
+  const std::string dir = test::make_test_dir("vb-hangup");
+  const std::string config = domain_config(dir, 189), link = dir + "/board.pty";
+  Process board({"board-sim", "--config", config, "--link", link}, dir, "board");
+  Process estimator({"estimator", "--config", config}, dir, "estimator");
+  Process controller({"controller", "--config", config}, dir, "controller");
+  Process gateway({"gateway", "--config", config, "--port", link, "--wait-for", "estimator,controller"}, dir, "gateway");
+  ASSERT_TRUE(test::when_logged(gateway, "running: host control", 60)) << gateway.err();
+  std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // 20 samples flown
+  gateway.signal(SIGHUP);
+  ASSERT_TRUE(gateway.wait(15));
+  EXPECT_EQ(gateway.exit_code(), 0) << gateway.err();
+  EXPECT_NE(gateway.err().find("finished: board disarmed"), std::string::npos) << gateway.err();
+  for (Process* p : {&estimator, &controller, &board}) p->signal(SIGTERM);
+  for (Process* p : {&estimator, &controller, &board}) ASSERT_TRUE(p->wait(15));
+}
+
 TEST(BoardEndToEnd, AKilledControllerInHostControlModeStopsTheMotors) {
   const std::string dir = test::make_test_dir("vb-kill");
   const std::string config = domain_config(dir, 54), link = dir + "/board.pty";

@@ -177,8 +177,7 @@ class NodeSpawner {
       for (int fd = 3; fd < open_max_; ++fd) close(fd);
     setsid();
     raise_priority(nice_);
-    std::signal(SIGINT, SIG_DFL);
-    std::signal(SIGTERM, SIG_DFL);
+    for (int stop : {SIGINT, SIGTERM, SIGHUP}) std::signal(stop, SIG_DFL);
     pthread_sigmask(SIG_SETMASK, &mask, nullptr);
     execv(exe_.c_str(), argv);
     _exit(127);

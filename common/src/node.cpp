@@ -36,6 +36,9 @@ void beat_heartbeat() {
 void install_stop_handlers() {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  // A closed terminal stops a node as Ctrl-C does (a gateway disarms its board; by default the
+  // hangup killed it on the spot), except under nohup, which ignores SIGHUP for it.
+  if (std::signal(SIGHUP, on_signal) == SIG_IGN) std::signal(SIGHUP, SIG_IGN);
 }
 bool stop_requested() {
   beat_heartbeat();

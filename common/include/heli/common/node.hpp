@@ -21,7 +21,8 @@
 
 namespace heli {
 
-// SIGINT and SIGTERM set the flag that stop_requested() reads; nodes poll it between waits.
+// SIGINT, SIGTERM and SIGHUP (unless ignored, as under nohup) set the flag that stop_requested()
+// reads; nodes poll it between waits.
 // Polling it also beats the node's heartbeat (beat_heartbeat(), from the main thread only): every
 // node's main loop polls it, so its heartbeat stops exactly when that loop stops.
 void install_stop_handlers();
