@@ -177,7 +177,7 @@ class NodeSpawner {
       for (int fd = 3; fd < open_max_; ++fd) close(fd);
     setsid();
     raise_priority(nice_);
-    for (int stop : {SIGINT, SIGTERM, SIGHUP}) std::signal(stop, SIG_DFL);
+    for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, SIG_DFL);
     pthread_sigmask(SIG_SETMASK, &mask, nullptr);
     execv(exe_.c_str(), argv);
     _exit(127);
