@@ -275,11 +275,12 @@ TEST(Recovery, TwoPrimaryControllersAreReported) {
   Process first({"controller", "--config", config}, dir, "first");
   Process second({"controller", "--config", config}, dir, "second");
   // Both on the domain before the flight, and a flight long enough for them to see each other: the
-  // plant waits for one controller, and a lockstep flight of 3 s was once over 0.2 s after the
-  // second one had joined.
+  // plant waits for one controller (a controller is ready only once a plant is there). A lockstep
+  // flight of 3 s was once over 0.2 s after the second one had joined, and one of 10 s, 0.26 s of
+  // wall time beside two CPU hogs, 0.19 s after the second was ready. 300 s take 1-3 s.
   ASSERT_TRUE(test::when_logged(first, "info: DDS domain", 60)) << first.err();
   ASSERT_TRUE(test::when_logged(second, "info: DDS domain", 60)) << second.err();
-  Process plant({"plant", "--config", config, "--lockstep", "--duration", "10", "--wait-for", "estimator,controller"}, dir,
+  Process plant({"plant", "--config", config, "--lockstep", "--duration", "300", "--wait-for", "estimator,controller"}, dir,
                 "plant");
   ASSERT_TRUE(plant.wait(30));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
