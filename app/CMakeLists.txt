@@ -16,4 +16,5 @@ add_executable(heli
   src/tune.cpp
 )
 target_link_libraries(heli PRIVATE heli_plant_node heli_estimator_node heli_controller_node heli_monitor heli_foxglove_bridge
-                                   heli_qp_file heli_step_metrics heli_node heli_virtual_board heli_gateway heli_thread_id_cache CLI11::CLI11)
+                                   heli_qp_file heli_step_metrics heli_node heli_virtual_board heli_gateway heli_thread_id_cache heli_refused_send_timeout
+                                   CLI11::CLI11)

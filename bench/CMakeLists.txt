@@ -10,7 +10,7 @@ target_link_libraries(bench_horizons PRIVATE heli_mpc)
 
 # The baseline of the loop: heli's 3 hops over Fast DDS with nothing done at each: build/bench/bare_chain
 add_executable(bare_chain bare_chain.cpp)
-target_link_libraries(bare_chain PRIVATE heli_node heli_thread_id_cache)
+target_link_libraries(bare_chain PRIVATE heli_node heli_thread_id_cache heli_refused_send_timeout)
 
 # One Bullet physics step, clear of the pitch stops and on a stop: build/bench/bench_plant
 add_executable(bench_plant bench_plant.cpp)

@@ -27,3 +27,8 @@ target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlo
 # so that every executable that links it takes its syscall() in place of the C library's.
 add_library(heli_thread_id_cache OBJECT src/thread_id_cache.cpp)
 target_link_libraries(heli_thread_id_cache PUBLIC ${CMAKE_DL_LIBS})
+
+# Fast DDS's refused send timeouts without a system call each (src/refused_send_timeout.cpp says
+# why), an object library for the same reason: it takes the place of the C library's setsockopt().
+add_library(heli_refused_send_timeout OBJECT src/refused_send_timeout.cpp)
+target_link_libraries(heli_refused_send_timeout PUBLIC ${CMAKE_DL_LIBS})
