@@ -97,6 +97,30 @@ TEST(TopicTools, TopicsEchoAndHzOnARealTimeRun) {
   ASSERT_TRUE(sim.wait(30));
 }
 
+// A lockstep loop follows no clock: its writers offer no deadline (a real-time plant offers the
+// estimator's timeout, above), which spares Fast DDS a timer restart at every write.
+TEST(TopicTools, LockstepLoopWritersOfferNoDeadline) {
+  const std::string dir = test::make_test_dir("lockstep_qos");
+  const std::string config = domain_config(dir, 190);
+  // The plant waits for a recorder that never comes: the loop's writers are up, and nothing flies.
+  Process plant({"plant", "--config", config, "--lockstep", "--wait-for", "estimator,controller,recorder"}, dir, "plant");
+  Process estimator({"estimator", "--config", config, "--lockstep"}, dir, "estimator");
+  Process controller({"controller", "--config", config, "--lockstep"}, dir, "controller");
+  Process topics({"topics", "--config", config, "--wait", "3"}, dir, "topics");
+  ASSERT_TRUE(topics.wait(30));
+  ASSERT_EQ(topics.exit_code(), 0) << topics.err();
+  const std::string list = topics.out();
+  for (const char* writer : {"heli/measurement  heli::msg::Measurement\n  writers 1:\n    plant  [reliable, transient-local, liveliness",
+                             "heli/state_estimate  heli::msg::StateEstimate\n  writers 1:\n    estimator  [reliable, transient-local, liveliness",
+                             "heli/actuator_command  heli::msg::ActuatorCommand\n  writers 1:\n    controller  [reliable, transient-local, liveliness"})
+    EXPECT_NE(list.find(writer), std::string::npos) << writer << "\n" << list;
+  for (Process* p : {&plant, &estimator, &controller}) {
+    p->signal(SIGTERM);
+    ASSERT_TRUE(p->wait(10)) << "not stopped by SIGTERM";
+  }
+  EXPECT_EQ(plant.err().find("running:"), std::string::npos) << plant.err();
+}
+
 TEST(TopicTools, NodesStartedByHandExitWhenTheRunIsOverUnlessStay) {
   const std::string dir = test::make_test_dir("stay");
   const std::string config = domain_config(dir, 132);

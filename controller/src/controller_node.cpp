@@ -30,7 +30,7 @@ class ControllerNode {
         node_(config.dds, options.standby ? "standby" : "controller"),
         estimate_reader_(node_.dds.reader<msg::StateEstimate>(ReaderHistory::latest)),
         setpoint_reader_(node_.dds.any_durability_reader<msg::SetPoint>(ReaderHistory::all)),
-        command_writer_(node_.dds.writer<msg::ActuatorCommand>({config.command_timeout})),
+        command_writer_(node_.dds.writer<msg::ActuatorCommand>({offered_deadline(config.command_timeout, options.lockstep)})),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest)),
         status_writer_(node_.dds.writer<msg::ControllerStatus>()),
         ack_writer_(node_.dds.writer<msg::SetpointAck>()) {

@@ -62,7 +62,7 @@ class EstimatorNode {
                                                 input_timeout(config.estimate_timeout, options.lockstep))),
         node_(config.dds, "estimator"),
         measurement_reader_(node_.dds.reader<msg::Measurement>(ReaderHistory::latest)),
-        estimate_writer_(node_.dds.writer<msg::StateEstimate>({config.estimate_timeout})) {
+        estimate_writer_(node_.dds.writer<msg::StateEstimate>({offered_deadline(config.estimate_timeout, options.lockstep)})) {
   }
 
   int run() {

@@ -49,7 +49,7 @@ class PlantNode {
         command_window_(std::uint32_t(std::floor(config.command_timeout / config.mpc.Ts + 1e-9))),
         epoch_(new_epoch()),
         node_(config.dds, "plant"),
-        measurement_writer_(node_.dds.writer<msg::Measurement>({config.estimate_timeout})),
+        measurement_writer_(node_.dds.writer<msg::Measurement>({offered_deadline(config.estimate_timeout, options.lockstep)})),
         truth_writer_(node_.dds.writer<msg::PlantTruth>()),
         command_reader_(node_.dds.reader<msg::ActuatorCommand>(ReaderHistory::latest, one_per_controller())),
         arm_reader_(node_.dds.reader<msg::ArmRequest>(ReaderHistory::all)),

@@ -106,6 +106,13 @@ inline double input_timeout(double timeout, bool lockstep) {
   return lockstep ? std::max(timeout, topics::kLockstepPatience) : timeout;
 }
 
+// The deadline a loop writer offers (QosOptions::deadline): its consumer's `timeout` on the wall
+// clock; none in lockstep, where samples come as fast as the nodes go, and a consumer waits
+// input_timeout. Fast DDS 2.9 restarts a writer's deadline timer at each write, which wakes the
+// participant's event thread: without it, lockstep flights went from 4 338-4 918 to 4 907-5 836
+// samples/s (six interleaved pairs of the default flight).
+inline double offered_deadline(double timeout, bool lockstep) { return lockstep ? 0 : timeout; }
+
 // Waits (polling in short slices) until `ready()` holds, a stop is requested, or `timeout_s`
 // passes; false on stop or timeout.
 template <class Predicate>
