@@ -6,6 +6,7 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
+#include <charconv>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -14,10 +15,13 @@
 namespace heli {
 
 void set_session_nice(int nice) {
-  std::FILE* group = std::fopen("/proc/self/autogroup", "w");
-  if (group == nullptr) return;  // no autogroup scheduling: nice alone decides
-  std::fprintf(group, "%d", nice);
-  std::fclose(group);
+  const int group = ::open("/proc/self/autogroup", O_WRONLY | O_CLOEXEC);
+  if (group < 0) return;  // no autogroup scheduling: nice alone decides
+  char text[16];
+  const char* end = std::to_chars(text, text + sizeof text, nice).ptr;
+  // Refused (EPERM) without the right to raise a priority: the session keeps its nice value.
+  [[maybe_unused]] const ssize_t written = ::write(group, text, std::size_t(end - text));
+  ::close(group);
 }
 
 void schedule_as_batch_work(bool batch) {
