@@ -2,6 +2,7 @@
 add_executable(heli
   src/main.cpp
   src/sim_launcher.cpp
+  src/spawn.cpp
   src/run_report.cpp
   src/setpoint_source.cpp
   src/qp_tool.cpp

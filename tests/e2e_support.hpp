@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "heli/monitor/csv_table.hpp"
 #include "process_support.hpp"
@@ -111,8 +112,9 @@ inline void expect_decisions_certified(const std::string& run_dir, const std::st
   EXPECT_NE(check.out().find(" decisions checked ("), std::string::npos) << check.out() << check.err();
 }
 
-// The child of `parent` whose first argument is `role` (one of the launcher's nodes), or -1.
-inline pid_t child_with_role(pid_t parent, const std::string& role) {
+// The children of `parent` whose first argument is `role` (the launcher's nodes, heli tune's runs).
+inline std::vector<pid_t> children_with_role(pid_t parent, const std::string& role) {
+  std::vector<pid_t> children;
   for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
     const std::string name = entry.path().filename();
     if (name.find_first_not_of("0123456789") != std::string::npos) continue;
@@ -124,9 +126,23 @@ inline pid_t child_with_role(pid_t parent, const std::string& role) {
     const std::string cmdline = Process::slurp(entry.path() / "cmdline");
     const auto first_end = cmdline.find('\0');
     if (first_end != std::string::npos && cmdline.compare(first_end + 1, role.size() + 1, role + std::string(1, '\0')) == 0)
-      return std::stoi(name);
+      children.push_back(std::stoi(name));
   }
-  return -1;
+  return children;
+}
+
+// The child of `parent` whose first argument is `role`, or -1.
+inline pid_t child_with_role(pid_t parent, const std::string& role) {
+  const std::vector<pid_t> children = children_with_role(parent, role);
+  return children.empty() ? -1 : children.front();
+}
+
+// Whether a process has ended (no longer there, or a zombie).
+inline bool gone(pid_t pid) {
+  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
+  std::string skip, state;
+  if (!(stat >> skip >> skip >> state)) return true;
+  return state == "Z";
 }
 
 }  // namespace heli::test

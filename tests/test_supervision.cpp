@@ -18,6 +18,7 @@ namespace {
 using test::Process;
 using test::domain_config;
 using test::when_logged;
+using test::gone;
 
 // The pid in "... (pid N)" after `text` in `log`, or -1.
 pid_t pid_after(const std::string& log, const std::string& text) {
@@ -241,14 +242,6 @@ TEST(Supervision, ANodeThatIgnoresSigtermIsKilledAndTheLogSaysWhereItsThreadsWai
   const std::regex named(R"(the estimator \(pid \d+\) did not exit within 5 s of SIGTERM: killing it \(main thread [A-Z] in \S+; \d+ others: \d+ in )");
   EXPECT_TRUE(std::regex_search(sim.err(), named)) << sim.err();
   EXPECT_NE(sim.err().find("the estimator was killed by signal 9"), std::string::npos) << sim.err();
-}
-
-// Whether process `pid` is gone: exited and reaped, or a zombie.
-bool gone(pid_t pid) {
-  std::ifstream stat("/proc/" + std::to_string(pid) + "/stat");
-  std::string skip, state;
-  if (!(stat >> skip >> skip >> state)) return true;
-  return state == "Z";
 }
 
 // A launcher that dies (kill -9, the OOM killer) takes its nodes with it: the kernel sends each

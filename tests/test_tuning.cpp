@@ -122,6 +122,39 @@ std::vector<std::map<std::string, std::string>> read_tune_csv(const std::string&
   return rows;
 }
 
+// heli tune killed (kill -9, the OOM killer) takes its runs with it: each heli sim gets SIGTERM
+// and stops its nodes, as on Ctrl-C. Before, the runs flew on to their end with no one to read
+// them.
+TEST(Tuning, AKilledTuneTakesItsRunsWithIt) {
+  const std::string dir = test::make_test_dir("tune-killed");
+  // 60 000 lockstep samples: several seconds of flight on any machine.
+  const std::string scenario = test::write_file(dir + "/long.yaml", "duration: 3000\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n");
+  Process tune({"tune", "--config", domain_config(dir, 191), "--scenario", scenario, "--grid", "R=1,2", "--jobs", "2",
+                "--out", dir + "/tune"},
+               dir, "tune");
+  const auto flying = [&] {
+    for (const char* id : {"001", "002"})
+      if (Process::slurp(dir + "/tune/" + id + "/sim.log").find("[plant] info: running") == std::string::npos) return false;
+    return true;
+  };
+  for (int i = 0; i < 600 && !flying(); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  ASSERT_TRUE(flying()) << "the two runs did not start flying within 60 s";
+  const std::vector<pid_t> runs = test::children_with_role(tune.pid(), "sim");
+  ASSERT_EQ(runs.size(), 2u);
+  kill(tune.pid(), SIGKILL);
+  ASSERT_TRUE(tune.wait(10));
+  for (pid_t pid : runs) {
+    for (int i = 0; i < 1000 && !test::gone(pid); ++i) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    EXPECT_TRUE(test::gone(pid)) << "heli sim (pid " << pid << ") outlived heli tune by 10 s";
+    if (!test::gone(pid)) kill(pid, SIGKILL);
+  }
+  for (const char* id : {"001", "002"}) {
+    const std::string log = Process::slurp(dir + "/tune/" + id + "/sim.log");
+    EXPECT_NE(log.find("interrupted"), std::string::npos) << id << ":\n" << log;
+    EXPECT_EQ(log.find("[plant] info: finished: flew 60001 samples"), std::string::npos) << id << " flew on to its end:\n" << log;
+  }
+}
+
 TEST(Tuning, TuneOnA3x3GridReproducesSingleSimRunsExactly) {
   const std::string dir = test::make_test_dir("tune");
   Process tune({"tune", "--config", domain_config(dir, 160), "--grid", "R=0.5,1,2", "--grid", "rise_time=0,2.5:0,3.2:0",

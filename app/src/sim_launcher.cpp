@@ -1,7 +1,5 @@
 #include "sim_launcher.hpp"
 
-#include <sys/prctl.h>
-#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -28,6 +26,7 @@
 #include "heli/common/stale_segments.hpp"
 #include "report.hpp"
 #include "run_report.hpp"
+#include "spawn.hpp"
 
 namespace heli {
 
@@ -119,74 +118,28 @@ std::string main_thread_stuck(Child& c, double now) {
   return main.voluntary_switches < 0 ? "" : "its main thread has not slept, nor beaten, for " + std::to_string(int(kFrozenConfirm * 1000)) + " ms";
 }
 
-std::string self_executable() { return std::filesystem::read_symlink("/proc/self/exe").string(); }
-
-// In a new child, before exec: above ordinary work where allowed (root or CAP_SYS_NICE), so other
-// processes on a busy machine do not starve a real-time loop past its 200 ms timeouts. The node
-// has a session of its own (set_session_nice says why). Without the right, it stays at 0.
-void raise_priority(int nice) {
-  set_session_nice(nice);
-  setpriority(PRIO_PROCESS, 0, nice);
-}
-
-// Starts the nodes of one run: this executable, at the nice the run calls for. A lockstep node
-// has no deadline (its inputs may come late), and it runs flat out: at kNodeNice it starved the
-// real-time runs beside it (a board-sim 200 ms without frames, a plant without commands), so it
-// takes kLockstepNodeNice. Every node gets a session of its own: the launcher stops its children
-// itself, so they need not share its terminal's signals. A node keeps only stdin, stdout and
-// stderr of the launcher's files: Fast DDS opens its sockets without close-on-exec, and every
-// node held the launcher's participant's ports open. A node outlives no launcher: when the
-// launcher dies (kill -9, the OOM killer), the kernel sends each node SIGTERM, and it stops as if
-// the launcher had stopped it (the gateway disarms the board). Left alone, they flew the rest of
-// the run unsupervised: no frozen-node check, no time limit.
+// Starts the nodes of one run: this executable, at the nice the run calls for, where the
+// machine allows it (root or CAP_SYS_NICE), so other processes on a busy machine do not starve a
+// real-time loop past its 200 ms timeouts. A lockstep node has no deadline (its inputs may come
+// late), and it runs flat out: at kNodeNice it starved the real-time runs beside it (a board-sim
+// 200 ms without frames, a plant without commands), so it takes kLockstepNodeNice. Every node
+// gets a session of its own (set_session_nice says why): the launcher stops its children itself,
+// so they need not share its terminal's signals. spawn() says what else a node gets.
 class NodeSpawner {
  public:
   NodeSpawner(bool on_wall_clock, spdlog::logger& log)
-      : exe_(self_executable()),
-        nice_(on_wall_clock ? kNodeNice : kLockstepNodeNice),
-        open_max_(int(sysconf(_SC_OPEN_MAX))),
-        launcher_(getpid()),
-        log_(log) {}
+      : exe_(self_executable()), nice_(on_wall_clock ? kNodeNice : kLockstepNodeNice), log_(log) {}
 
   // A node that cannot be forked keeps pid -1: collect() reports it as exited (code 127, as a
   // failed exec), and send_signal() sends it nothing (kill(-1) would signal every process).
-  // Signals stay blocked from the fork until the child has the default handlers back: a SIGTERM
-  // between fork and exec ran the launcher's stop handler in the child and was lost at the exec,
-  // so a node stopped just after its start ran on until it was killed 5 s later.
   void start(Child& c) const {
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(exe_.c_str()));
-    for (const auto& a : c.args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    sigset_t all, before;
-    sigfillset(&all);
-    pthread_sigmask(SIG_BLOCK, &all, &before);
-    c.pid = fork();
-    const int fork_error = errno;
-    if (c.pid == 0) exec_node(argv.data(), before);
-    pthread_sigmask(SIG_SETMASK, &before, nullptr);
-    if (c.pid < 0) log_.error("cannot start the {}: fork: {}", c.name, std::strerror(fork_error));
+    c.pid = spawn(exe_, c.args, {nice_, -1});
+    if (c.pid < 0) log_.error("cannot start the {}: fork: {}", c.name, std::strerror(errno));
   }
 
  private:
-  [[noreturn]] void exec_node(char* const* argv, const sigset_t& mask) const {
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() != launcher_) _exit(127);  // the launcher died before the line above
-    // close_range needs Linux 5.9 and may be refused by a container's seccomp filter.
-    if (close_range(3, ~0U, 0) != 0)
-      for (int fd = 3; fd < open_max_; ++fd) close(fd);
-    setsid();
-    raise_priority(nice_);
-    for (int sig : {SIGINT, SIGTERM, SIGHUP}) std::signal(sig, SIG_DFL);
-    pthread_sigmask(SIG_SETMASK, &mask, nullptr);
-    execv(exe_.c_str(), argv);
-    _exit(127);
-  }
-
   std::string exe_;
   int nice_;
-  int open_max_;
-  pid_t launcher_;
   spdlog::logger& log_;
 };
 

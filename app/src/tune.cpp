@@ -1,7 +1,6 @@
 #include "tune.hpp"
 
 #include <fcntl.h>
-#include <spawn.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <yaml-cpp/yaml.h>
@@ -24,8 +23,7 @@
 #include "cli_checks.hpp"
 #include "heli/monitor/csv_table.hpp"
 #include "run_report.hpp"
-
-extern char** environ;
+#include "spawn.hpp"
 
 namespace heli {
 namespace {
@@ -239,23 +237,17 @@ struct Run {
   bool meets = false;
 };
 
+// A run's heli sim, its output to the run's sim.log. It gets SIGTERM if heli tune dies (spawn),
+// and then stops its nodes, as on Ctrl-C.
 pid_t start_sim(const Run& run, const std::string& config_file, const std::string& scenario_file) {
-  const std::string self = std::filesystem::read_symlink("/proc/self/exe").string();
   // --overwrite: a sweep into the --out of an earlier one replaces its runs, as its table.
-  std::vector<std::string> args = {self, "sim", "--lockstep", "--config", config_file, "--scenario", scenario_file,
-                                   "--record", run.dir + "/run", "--no-plot", "--overwrite"};
-  std::vector<char*> argv;
-  for (std::string& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  const std::string log = run.dir + "/sim.log";
-  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
-  pid_t pid = -1;
-  const int rc = posix_spawn(&pid, self.c_str(), &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  return rc == 0 ? pid : -1;
+  const std::vector<std::string> args = {"sim", "--lockstep", "--config", config_file, "--scenario", scenario_file,
+                                         "--record", run.dir + "/run", "--no-plot", "--overwrite"};
+  const int log = ::open((run.dir + "/sim.log").c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (log < 0) return -1;
+  const pid_t pid = spawn(self_executable(), args, {std::nullopt, log});
+  ::close(log);
+  return pid;
 }
 
 void fly_all(std::vector<Run>& runs, int jobs, int first_domain, const std::string& scenario_file) {
