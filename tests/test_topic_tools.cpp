@@ -106,10 +106,17 @@ TEST(TopicTools, LockstepLoopWritersOfferNoDeadline) {
   Process plant({"plant", "--config", config, "--lockstep", "--wait-for", "estimator,controller,recorder"}, dir, "plant");
   Process estimator({"estimator", "--config", config, "--lockstep"}, dir, "estimator");
   Process controller({"controller", "--config", config, "--lockstep"}, dir, "controller");
-  Process topics({"topics", "--config", config, "--wait", "3"}, dir, "topics");
-  ASSERT_TRUE(topics.wait(30));
-  ASSERT_EQ(topics.exit_code(), 0) << topics.err();
-  const std::string list = topics.out();
+  // Until each of the three has announced its writers (a busy machine starts them slowly).
+  std::string list;
+  for (int tries = 0; tries < 10; ++tries) {
+    Process topics({"topics", "--config", config, "--wait", "3"}, dir, "topics");
+    ASSERT_TRUE(topics.wait(30));
+    ASSERT_EQ(topics.exit_code(), 0) << topics.err();
+    list = topics.out();
+    if (list.find("writers 1:\n    plant") != std::string::npos && list.find("writers 1:\n    estimator") != std::string::npos &&
+        list.find("writers 1:\n    controller") != std::string::npos)
+      break;
+  }
   for (const char* writer : {"heli/measurement  heli::msg::Measurement\n  writers 1:\n    plant  [reliable, transient-local, liveliness",
                              "heli/state_estimate  heli::msg::StateEstimate\n  writers 1:\n    estimator  [reliable, transient-local, liveliness",
                              "heli/actuator_command  heli::msg::ActuatorCommand\n  writers 1:\n    controller  [reliable, transient-local, liveliness"})

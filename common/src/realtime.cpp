@@ -6,8 +6,8 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
-#include <charconv>
 #include <cerrno>
+#include <charconv>
 #include <cstdio>
 #include <cstring>
 #include <sstream>
@@ -19,7 +19,8 @@ void set_session_nice(int nice) {
   if (group < 0) return;  // no autogroup scheduling: nice alone decides
   char text[16];
   const char* end = std::to_chars(text, text + sizeof text, nice).ptr;
-  // Refused (EPERM) without the right to raise a priority: the session keeps its nice value.
+  // Refused without the right to raise a priority (EPERM), and to a caller without CAP_SYS_ADMIN
+  // within 0.1 s of another session's change (EAGAIN): the session keeps its nice value.
   [[maybe_unused]] const ssize_t written = ::write(group, text, std::size_t(end - text));
   ::close(group);
 }

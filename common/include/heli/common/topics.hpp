@@ -35,8 +35,9 @@
 //   (TOOLCHAIN.md).
 //   Deadline = the consumer's failsafe timeout (command: 200 ms at the plant; estimate and
 //   measurement: the estimate timeout), so a monitor sees the same silence the failsafe acts on;
-//   the failsafes themselves are timers in the nodes, so they also work in lockstep, where
-//   wall-clock gaps mean nothing.
+//   none in lockstep, where wall-clock gaps mean nothing (offered_deadline, node.hpp: a reader
+//   that requests a deadline then does not match). The failsafes themselves are timers in the
+//   nodes, so they also work in lockstep.
 // - Set-points: RELIABLE, TRANSIENT_LOCAL, KEEP_ALL: a schedule is a few entries, every one
 //   matters, and a controller that joins late still receives all of it.
 // - Node states: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST 1 per node (keyed): the latest state of
