@@ -113,7 +113,9 @@ TEST(Spawn, IgnoredSignalsStayIgnoredAndCaughtOnesAreReset) {
     std::signal(SIGHUP, SIG_IGN);
     std::signal(SIGTERM, [](int) {});
     std::signal(SIGINT, [](int) {});
-    return run_shell("grep -E '^Sig(Ign|Blk):' /proc/$$/status", out) == 0;
+    // exec: grep reads its own state, what the shell got (a shell that forks blocks every signal
+    // until the fork returns, so its own mask, read by a child, may be all blocked).
+    return run_shell("exec grep -E '^Sig(Ign|Blk):' /proc/self/status", out) == 0;
   }));
   std::istringstream lines(slurp(out));
   std::string blocked, ignored;

@@ -168,6 +168,8 @@ int run_command(int argc, char** argv) {
   estimator->add_flag("--stay", estimator_options.stay, "once the run is over, wait for the next plant instead of exiting");
   estimator->add_flag("--lockstep", estimator_options.lockstep,
                       "the plant runs in lockstep: wait up to 2 s for a measurement before failing safe (not timeouts.estimate)");
+  estimator->add_flag("--wait-for-recorder", estimator_options.wait_for_recorder,
+                      "be ready only once the recorder (heli monitor --record) receives every estimate");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
@@ -180,6 +182,8 @@ int run_command(int argc, char** argv) {
   controller->add_flag("--stay", controller_options.stay, "once the run is over, wait for the next plant instead of exiting");
   controller->add_flag("--lockstep", controller_options.lockstep,
                        "the plant runs in lockstep: wait up to 2 s for an estimate before failing safe (not timeouts.estimate)");
+  controller->add_flag("--wait-for-recorder", controller_options.wait_for_recorder,
+                       "be ready only once the recorder (heli monitor --record) receives every command and status");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);

@@ -45,16 +45,17 @@ class ControllerNode {
           take_setpoints();
           // Not matched(): the controller's own command reader (watch_owner) is matched too.
           return estimate_reader_.matched() > 0 && node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) &&
-                 (!options_.wait_for_setpoints || schedule_.complete());
+                 (!options_.wait_for_setpoints || schedule_.complete()) && recorded();
         },
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
       node_.log->error("not ready within {} s (estimate writers {}, command readers {}, a plant's or gateway's among them: "
-                       "{}, set-point schedule {})",
+                       "{}, set-point schedule {}{})",
                        options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
                        node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) ? "yes" : "no",
-                       schedule_.complete() ? "complete" : "incomplete");
+                       schedule_.complete() ? "complete" : "incomplete",
+                       recorded() ? "" : "; --wait-for-recorder: the recorder does not read its commands and status yet");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready", and an estimate that arrived
@@ -86,6 +87,11 @@ class ControllerNode {
   }
 
  private:
+  bool recorded() {
+    return !options_.wait_for_recorder ||
+           (node_.peers.reaches_one_of(command_writer_, {"recorder"}) && node_.peers.reaches_one_of(status_writer_, {"recorder"}));
+  }
+
   // Every set-point is answered on heli/setpoint_ack, so a refusal reaches its sender.
   void take_setpoints() {
     msg::SetPoint s;

@@ -13,6 +13,10 @@ struct ControllerNodeOptions {
   double startup_timeout = 30;      // s
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
   bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
+  // Ready only once the command and status writers reach the recorder's readers (see the
+  // estimator's): a controller killed 9 ms into a lockstep flight had left none of its commands
+  // in the recording.
+  bool wait_for_recorder = false;
 };
 
 int run_controller_node(const Config& config, const ControllerNodeOptions& options);

@@ -9,6 +9,10 @@ struct EstimatorNodeOptions {
   double startup_timeout = 30;  // s
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
   bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
+  // Ready only once the estimate writer reaches the recorder's reader: a writer sends a reader
+  // nothing before it has matched it, so the estimates of an estimator that died just after the
+  // start would never reach the recording (its durable history goes with it).
+  bool wait_for_recorder = false;
 };
 
 int run_estimator_node(const Config& config, const EstimatorNodeOptions& options);
