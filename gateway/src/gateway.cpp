@@ -60,17 +60,18 @@ class Gateway {
           service_serial(0.0);
           return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
                  node_.peers.all_ready(options_.wait_for) &&
-                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for);
+                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) && recorded();
         },
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
       const std::string waiting = node_.peers.not_ready(options_.wait_for);
       node_.log->error("not ready within {} s: serial {} ({}), measurement readers {} (the estimator's among them: {}), "
-                       "command writers {}, nodes waited for (--wait-for {}) not ready: {}",
+                       "command writers {}, nodes waited for (--wait-for {}) not ready: {}{}",
                        options_.startup_timeout, options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(),
                        node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) ? "yes" : "no",
-                       command_reader_.matched(), nodes, waiting.empty() ? "none" : waiting);
+                       command_reader_.matched(), nodes, waiting.empty() ? "none" : waiting,
+                       recorded() ? "" : "; the recorder does not read its measurements, telemetry and link status yet");
       return 1;
     }
     arm();
@@ -110,6 +111,13 @@ class Gateway {
   }
 
  private:
+  // A recorder it waits for receives every sample (the plant's recorded() says why).
+  bool recorded() {
+    return node_.peers.reaches_if_waited(measurement_writer_, "recorder", options_.wait_for) &&
+           node_.peers.reaches_if_waited(telemetry_writer_, "recorder", options_.wait_for) &&
+           node_.peers.reaches_if_waited(link_writer_, "recorder", options_.wait_for);
+  }
+
   // Frame in (read from the device) to measurement published on DDS.
   std::string latency_summary() {
     if (publish_latency_.empty()) return "no measurement published";
