@@ -3,19 +3,17 @@
 // socket keeps its timeout; every other option reaches the kernel as given, with its error.
 #include <dlfcn.h>
 #include <gtest/gtest.h>
-#include <linux/filter.h>
-#include <linux/seccomp.h>
 #include <netinet/in.h>
-#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/syscall.h>
 #include <sys/time.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
 #include <cstddef>
 #include <utility>
+
+#include "child_process.hpp"
 
 namespace {
 
@@ -39,27 +37,6 @@ std::pair<int, int> set_send_timeout(int fd, long seconds, long microseconds) {
   errno = 0;
   const int result = setsockopt(fd, SOL_SOCKET, SO_SNDTIMEO, &t, sizeof t);
   return {result, errno};
-}
-
-template <class F>
-bool in_child(F child) {
-  const pid_t pid = fork();
-  if (pid == 0) _exit(child() ? 0 : 1);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
-}
-
-// From now on the kernel refuses setsockopt to this process (EPERM).
-bool refuse_setsockopt() {
-  sock_filter filter[] = {
-      BPF_STMT(BPF_LD | BPF_W | BPF_ABS, offsetof(seccomp_data, nr)),
-      BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, SYS_setsockopt, 0, 1),
-      BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_ERRNO | EPERM),
-      BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_ALLOW),
-  };
-  sock_fprog program{static_cast<unsigned short>(std::size(filter)), filter};
-  return prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) == 0 && prctl(PR_SET_SECCOMP, SECCOMP_MODE_FILTER, &program) == 0;
 }
 
 TEST(RefusedSendTimeout, TakesThePlaceOfTheCLibrarysForTheLibraries) {
@@ -94,10 +71,10 @@ TEST(RefusedSendTimeout, ATimeoutInRangeIsSet) {
 // The kernel, made to refuse every setsockopt, is not asked for the refused timeout, and is
 // asked for the rest.
 TEST(RefusedSendTimeout, OnlyTheRefusedTimeoutIsAnsweredWithoutTheKernel) {
-  EXPECT_TRUE(in_child([] {
+  EXPECT_TRUE(heli::test::in_child([] {
     const Socket s;
     const int on = 1;
-    if (!refuse_setsockopt()) return false;
+    if (!heli::test::refuse_system_call(SYS_setsockopt)) return false;
     errno = 0;
     const bool others_reach_it = setsockopt(s.fd, SOL_SOCKET, SO_REUSEADDR, &on, sizeof on) == -1 && errno == EPERM;
     return others_reach_it && set_send_timeout(s.fd, 0, 999999) == std::make_pair(-1, EPERM) &&

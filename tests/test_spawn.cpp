@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 
+#include "child_process.hpp"
 #include "process_support.hpp"
 
 namespace heli {
@@ -44,17 +45,6 @@ int run_shell(const std::string& script, const std::string& path, const ChildSet
   int status = 0;
   if (pid < 0 || waitpid(pid, &status, 0) != pid || !WIFEXITED(status)) return -1;
   return WEXITSTATUS(status);
-}
-
-// Runs `child` in a forked process (whose signal dispositions and descriptors it may change);
-// true if it returned true.
-template <class F>
-bool in_child(F child) {
-  const pid_t pid = fork();
-  if (pid == 0) _exit(child() ? 0 : 1);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
 // A signal's bit in a /proc/PID/status mask line ("SigIgn:\t0000000000000005").
@@ -94,7 +84,7 @@ TEST(Spawn, TheChildKeepsNoDescriptorButStdinStdoutAndStderr) {
 // A parent with its stdout closed hands its output descriptor over as 1: it stays open.
 TEST(Spawn, AnOutputThatIsAlreadyStdoutStaysOpenAcrossTheExec) {
   const std::string out = temp_file("stdout.txt");
-  ASSERT_TRUE(in_child([&] {
+  ASSERT_TRUE(test::in_child([&] {
     ::close(STDOUT_FILENO);
     const int fd = open_output(out);
     if (fd != STDOUT_FILENO) return false;
@@ -109,7 +99,7 @@ TEST(Spawn, AnOutputThatIsAlreadyStdoutStaysOpenAcrossTheExec) {
 // ignored one stays ignored, as nohup set it.
 TEST(Spawn, IgnoredSignalsStayIgnoredAndCaughtOnesAreReset) {
   const std::string out = temp_file("signals.txt");
-  ASSERT_TRUE(in_child([&] {
+  ASSERT_TRUE(test::in_child([&] {
     std::signal(SIGHUP, SIG_IGN);
     std::signal(SIGTERM, [](int) {});
     std::signal(SIGINT, [](int) {});

@@ -3,12 +3,8 @@
 // kernel with all of its arguments and its error.
 #include <dlfcn.h>
 #include <gtest/gtest.h>
-#include <linux/filter.h>
-#include <linux/seccomp.h>
 #include <sys/mman.h>
-#include <sys/prctl.h>
 #include <sys/syscall.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -17,31 +13,11 @@
 #include <thread>
 #include <vector>
 
+#include "child_process.hpp"
+
 namespace {
 
 long cached_gettid() { return syscall(SYS_gettid); }
-
-// Runs `child` in a forked process; true if it returned true.
-template <class F>
-bool in_child(F child) {
-  const pid_t pid = fork();
-  if (pid == 0) _exit(child() ? 0 : 1);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
-}
-
-// From now on the kernel refuses gettid to this process (EPERM).
-bool refuse_gettid() {
-  sock_filter filter[] = {
-      BPF_STMT(BPF_LD | BPF_W | BPF_ABS, offsetof(seccomp_data, nr)),
-      BPF_JUMP(BPF_JMP | BPF_JEQ | BPF_K, SYS_gettid, 0, 1),
-      BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_ERRNO | EPERM),
-      BPF_STMT(BPF_RET | BPF_K, SECCOMP_RET_ALLOW),
-  };
-  sock_fprog program{static_cast<unsigned short>(std::size(filter)), filter};
-  return prctl(PR_SET_NO_NEW_PRIVS, 1, 0, 0, 0) == 0 && prctl(PR_SET_SECCOMP, SECCOMP_MODE_FILTER, &program) == 0;
-}
 
 // Shared libraries (Fast DDS) bind to the executable's syscall(), not the C library's.
 TEST(ThreadIdCache, TakesThePlaceOfTheCLibrarysForTheLibraries) {
@@ -69,9 +45,9 @@ TEST(ThreadIdCache, EachThreadGetsItsOwnId) {
 // The kernel is asked once per thread: after it refuses gettid, a thread that asked before still
 // gets its id, and a thread that had not asked gets the kernel's refusal, not another's id.
 TEST(ThreadIdCache, AThreadAsksTheKernelOnce) {
-  EXPECT_TRUE(in_child([] {
+  EXPECT_TRUE(heli::test::in_child([] {
     const long id = cached_gettid();
-    if (id != getpid() || !refuse_gettid()) return false;
+    if (id != getpid() || !heli::test::refuse_system_call(SYS_gettid)) return false;
     if (gettid() != -EPERM) return false;  // the filter holds (glibc's gettid() returns the raw result)
     long fresh = 0;
     std::thread([&] { fresh = cached_gettid(); }).join();
@@ -81,7 +57,7 @@ TEST(ThreadIdCache, AThreadAsksTheKernelOnce) {
 
 TEST(ThreadIdCache, AForkedChildGetsItsOwnId) {
   const long parent = cached_gettid();
-  EXPECT_TRUE(in_child([parent] { return cached_gettid() == getpid() && cached_gettid() != parent; }));
+  EXPECT_TRUE(heli::test::in_child([parent] { return cached_gettid() == getpid() && cached_gettid() != parent; }));
 }
 
 TEST(ThreadIdCache, OtherCallsReachTheKernelWithAllTheirArgumentsAndTheirError) {
