@@ -1,5 +1,6 @@
 #include "heli/common/dds.hpp"
 #include "heli/common/dds_security.hpp"
+#include "heli/common/node.hpp"
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
@@ -11,7 +12,12 @@
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 
+#include <execinfo.h>
+#include <pthread.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <csignal>
 #include <cstdlib>
 #include <deque>
 #include <filesystem>
@@ -307,6 +313,7 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
     check_security_files(files);
     use_security(qos, files);
   }
+  name_ = name;
   data_sharing_ = settings.transport != DdsTransport::udp;
   ros2_names_ = settings.ros2_names;
   loop_delivery_ = settings.loop_delivery;
@@ -320,19 +327,69 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
     throw std::runtime_error("cannot create the DDS publisher or subscriber");
 }
 
-Participant::~Participant() {
-  // Fast DDS 2.9 releases a writer's samples in its destructor without the lock its periodic
-  // heartbeat takes, which can then spin for ever (eProsima/Fast-DDS#4076, fixed in 2.10+; seen
-  // here with the deep durable loop writers). Emptied first, under the lock, nothing is released
-  // unprotected.
+namespace {
+
+// The handler that a hung deletion's thread runs: its stack, to stderr (the node's log).
+void write_stack(int) {
+  void* frames[64];
+  backtrace_symbols_fd(frames, backtrace(frames, 64), STDERR_FILENO);
+}
+
+void write_stack_of(std::thread& thread) {
+  void* warm_up[1];
+  backtrace(warm_up, 1);  // loads libgcc's unwinder here, not in the signal handler
+  struct sigaction action {};
+  action.sa_handler = write_stack;
+  sigaction(SIGUSR2, &action, nullptr);
+  pthread_kill(thread.native_handle(), SIGUSR2);
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));
+}
+
+// Fast DDS 2.9 releases a writer's samples in its destructor without the lock its periodic
+// heartbeat takes, which can then spin for ever (eProsima/Fast-DDS#4076, fixed in 2.10+; seen
+// here with the deep durable loop writers). Emptied first, under the lock, nothing is released
+// unprotected.
+void delete_participant(fdds::DomainParticipant* participant, fdds::Publisher* publisher) {
   std::vector<fdds::DataWriter*> writers;
-  publisher_->get_datawriters(writers);
+  publisher->get_datawriters(writers);
   for (fdds::DataWriter* w : writers) {
     std::size_t removed = 0;
     w->clear_history(&removed);
   }
-  participant_->delete_contained_entities();
-  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  participant->delete_contained_entities();
+  fdds::DomainParticipantFactory::get_instance()->delete_participant(participant);
+}
+
+}  // namespace
+
+Participant::~Participant() {
+  struct Done {
+    std::mutex mutex;
+    std::condition_variable changed;
+    bool done = false;
+  };
+  auto state = std::make_shared<Done>();
+  std::thread deletion([state, participant = participant_, publisher = publisher_] {
+    delete_participant(participant, publisher);
+    std::lock_guard<std::mutex> lock(state->mutex);
+    state->done = true;
+    state->changed.notify_all();
+  });
+  std::unique_lock<std::mutex> lock(state->mutex);
+  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), [&] { return state->done; })) {
+    lock.unlock();
+    deletion.join();
+    return;
+  }
+  lock.unlock();
+  node_logger(name_)->error("Fast DDS did not finish deleting the participant within {:g} s; the node exits without it. "
+                            "The deleting thread's stack:",
+                            kTeardownPatience);
+  write_stack_of(deletion);
+  deletion.detach();
+  // Fast DDS's threads may still call the listeners: they live on with it, until the process exits.
+  for (auto& listener : writer_listeners_) listener.release();
+  for (auto& listener : reader_listeners_) listener.release();
 }
 
 fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {

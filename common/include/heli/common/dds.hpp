@@ -267,11 +267,18 @@ class AnyDurabilityReader {
   std::set<SampleIdentity> seen_;
 };
 
+// s a participant's deletion may take. A node stops within kExitAckTimeout, then this, within
+// the 5 s that heli sim gives it after SIGTERM.
+constexpr double kTeardownPatience = 2.0;
+
 class Participant {
  public:
   // `listener` (optional) gets the discovery callbacks from the very start: set later, it would
   // miss the peers discovered in between.
   Participant(const DdsSettings& settings, const std::string& name, fdds::DomainParticipantListener* listener = nullptr);
+  // Deletes the participant and all it holds. A deletion that outlasts kTeardownPatience (a hang
+  // in Fast DDS) is logged with its thread's stack and left to run on; the process must then
+  // end with _Exit (heli's main does), since Fast DDS's static destructors would wait for it.
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -315,6 +322,7 @@ class Participant {
   fdds::DataReaderQos reader_qos(topics::QosClass qos, ReaderHistory history,
                                  const QosOptions& options) const;
 
+  std::string name_;
   fdds::DomainParticipant* participant_ = nullptr;
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
