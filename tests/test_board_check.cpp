@@ -147,7 +147,7 @@ void start(Rig& rig) {
 
 TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
   Rig rig("check-pass");
-  start(rig);
+  ASSERT_NO_FATAL_FAILURE(start(rig));
   Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "1"});
   ASSERT_TRUE(check.expect(R"(\[1/6\] link)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(PASS: protocol version 2, board disarmed)")) << check.screen();
@@ -184,10 +184,8 @@ TEST(BoardCheck, AWholeBringUpPassesAndSaysWhatPassed) {
   EXPECT_EQ(log.find("board state failsafe"), std::string::npos) << "the board went to failsafe:\n" << log;
 }
 
-TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
-  Rig rig("check-stop");
-  start(rig);
-  Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
+// Moves each axis by hand through the encoder steps and answers that the propellers are clear.
+void pass_encoders_and_clear_the_propellers(Rig& rig, Terminal& check) {
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
   rig.board.hand("move pitch 20 0.2");
@@ -200,6 +198,13 @@ TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
   check.type("\r");
   ASSERT_TRUE(check.expect(R"(\[5/6\] motors)")) << check.screen();
   check.type("y");
+}
+
+TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
+  Rig rig("check-stop");
+  ASSERT_NO_FATAL_FAILURE(start(rig));
+  Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
+  ASSERT_NO_FATAL_FAILURE(pass_encoders_and_clear_the_propellers(rig, check));
   ASSERT_TRUE(check.expect(R"(pitch motor at 10 % \(any key stops it\))")) << check.screen();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   check.type(" ");
@@ -217,20 +222,9 @@ TEST(BoardCheck, AnyKeyStopsASpinningMotorAndLeavesTheBoardDisarmed) {
 
 TEST(BoardCheck, CtrlCDuringASpinStopsTheMotorAndExits130) {
   Rig rig("check-ctrl-c");
-  start(rig);
+  ASSERT_NO_FATAL_FAILURE(start(rig));
   Terminal check({"board", "check", "--port", rig.board.link(), "--spin", "10"});
-  ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
-  ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
-  rig.board.hand("move pitch 20 0.2");
-  ASSERT_TRUE(check.expect(R"(pitch +\+22[78] counts)")) << check.screen();
-  check.type("\r");
-  ASSERT_TRUE(check.expect(R"(\[4/6\] yaw encoder)")) << check.screen();
-  ASSERT_TRUE(check.expect(R"(yaw +\+0 counts)")) << check.screen();  // the check has its start
-  rig.board.hand("move yaw 30 0.2");
-  ASSERT_TRUE(check.expect(R"(yaw +\+34[012] counts)")) << check.screen();
-  check.type("\r");
-  ASSERT_TRUE(check.expect(R"(\[5/6\] motors)")) << check.screen();
-  check.type("y");
+  ASSERT_NO_FATAL_FAILURE(pass_encoders_and_clear_the_propellers(rig, check));
   ASSERT_TRUE(check.expect(R"(pitch motor at 10 %)")) << check.screen();
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   check.type("\x03");  // the terminal turns it into SIGINT
@@ -241,7 +235,7 @@ TEST(BoardCheck, CtrlCDuringASpinStopsTheMotorAndExits130) {
 
 TEST(BoardCheck, ReversedAndMissingCountsFailWithWhatToCheck) {
   Rig rig("check-wiring");
-  start(rig);
+  ASSERT_NO_FATAL_FAILURE(start(rig));
   Terminal check({"board", "check", "--port", rig.board.link()});
   ASSERT_TRUE(check.expect(R"(\[3/6\] pitch encoder)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(pitch +\+0 counts)")) << check.screen();  // the check has its start
@@ -342,7 +336,7 @@ TEST(BoardCheck, TheBoardsFaultRecordAndIllegalTransitionsAreShownInWords) {
 
 TEST(BoardCheck, RunsAtAFastBaudRateAndAKeyAtAPromptAborts) {
   Rig rig("check-fast");
-  start(rig);
+  ASSERT_NO_FATAL_FAILURE(start(rig));
   Terminal check({"board", "check", "--port", rig.board.link(), "--baud", "500000"});
   ASSERT_TRUE(check.expect(R"(on .*board\.pty at 500000 baud)")) << check.screen();
   ASSERT_TRUE(check.expect(R"(PASS: protocol version 2)")) << check.screen();

@@ -3,9 +3,11 @@
 // lockstep nodes, a real-time run whose nodes say they run SCHED_FIFO with locked memory, and bad
 // lists and priorities refused before anything starts.
 #include <gtest/gtest.h>
+#include <linux/capability.h>
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
+#include <sys/syscall.h>
 #include <unistd.h>
 
 #include <fstream>
@@ -14,6 +16,7 @@
 #include <set>
 #include <sstream>
 
+#include "child_process.hpp"
 #include "e2e_support.hpp"
 #include "heli/common/realtime.hpp"
 
@@ -141,6 +144,26 @@ TEST(Realtime, ALockstepFlightIsBatchWorkAndARealTimeOneIsNot) {
 // the test's own nice, inherited) keeps it. Without a terminal (this test under ctest, or CI) it
 // also takes a session of its own at that nice: in the test's session its nice counted only
 // against the test's own processes, and a lockstep flight beside it starved it.
+// This process without `capability` (effective), as a user's processes are.
+bool without_capability(int capability) {
+  __user_cap_header_struct header{_LINUX_CAPABILITY_VERSION_3, 0};
+  __user_cap_data_struct data[2]{};
+  if (syscall(SYS_capget, &header, data) != 0) return false;
+  data[capability / 32].effective &= ~(1u << (capability % 32));
+  return syscall(SYS_capset, &header, data) == 0;
+}
+
+// The kernel lets a caller without CAP_SYS_ADMIN change a session's nice value only 0.1 s after
+// the last change of any session (EAGAIN): the second one here comes at once, and must still hold.
+TEST(Realtime, ASessionNiceRefusedForComingTooSoonAfterAnotherIsSetOnItsTurn) {
+  EXPECT_TRUE(test::in_child([] {
+    if (!without_capability(CAP_SYS_ADMIN) || setsid() < 0) return false;
+    set_session_nice(3);
+    set_session_nice(4);
+    return read_file("/proc/self/autogroup").find(" nice 4") != std::string::npos;
+  }));
+}
+
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));

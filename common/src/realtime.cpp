@@ -4,6 +4,7 @@
 #include <sched.h>
 #include <sys/mman.h>
 #include <sys/resource.h>
+#include <time.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -14,14 +15,22 @@
 
 namespace heli {
 
+// heli sim starts up to 8 nodes, each in a session of its own.
+constexpr int kSessionNiceAttempts = 10;
+
 void set_session_nice(int nice) {
   const int group = ::open("/proc/self/autogroup", O_WRONLY | O_CLOEXEC);
   if (group < 0) return;  // no autogroup scheduling: nice alone decides
   char text[16];
   const char* end = std::to_chars(text, text + sizeof text, nice).ptr;
-  // Refused without the right to raise a priority (EPERM), and to a caller without CAP_SYS_ADMIN
-  // within 0.1 s of another session's change (EAGAIN): the session keeps its nice value.
-  [[maybe_unused]] const ssize_t written = ::write(group, text, std::size_t(end - text));
+  // Refused without the right to raise a priority (EPERM): the session keeps its nice value. A
+  // caller without CAP_SYS_ADMIN may change one only 0.1 s after any session's last change
+  // (EAGAIN), which heli sim's nodes, started together, would all meet: each waits its turn.
+  for (int attempt = 0; attempt < kSessionNiceAttempts; ++attempt) {
+    if (::write(group, text, std::size_t(end - text)) >= 0 || errno != EAGAIN) break;
+    const timespec turn{0, 110'000'000};
+    ::nanosleep(&turn, nullptr);
+  }
   ::close(group);
 }
 

@@ -88,20 +88,12 @@ class ControllerNode {
 
  private:
   bool recorded() {
-    return !options_.wait_for_recorder ||
-           (node_.peers.reaches_one_of(command_writer_, {"recorder"}) && node_.peers.reaches_one_of(status_writer_, {"recorder"}));
+    return !options_.wait_for_recorder || node_.peers.all_reach("recorder", command_writer_, status_writer_);
   }
 
   // Every set-point is answered on heli/setpoint_ack, so a refusal reaches its sender.
   void take_setpoints() {
-    msg::SetPoint s;
-    fdds::SampleInfo info;
-    while (setpoint_reader_.take(s, info)) {
-      const std::string why = take_setpoint(s, config_.setpoints, schedule_);
-      if (!why.empty())
-        node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
-      ack_writer_.reply(setpoint_ack(s, why), info.sample_identity);
-    }
+    heli::take_setpoints(setpoint_reader_, ack_writer_, config_.setpoints, schedule_, *node_.log);
   }
 
   void handle(const msg::StateEstimate& e) {

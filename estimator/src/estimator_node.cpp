@@ -102,7 +102,7 @@ class EstimatorNode {
   }
 
  private:
-  bool recorded() { return !options_.wait_for_recorder || node_.peers.reaches_one_of(estimate_writer_, {"recorder"}); }
+  bool recorded() { return !options_.wait_for_recorder || node_.peers.all_reach("recorder", estimate_writer_); }
 
   void handle(const msg::Measurement& m) {
     if (!std::isfinite(m.theta()) || !std::isfinite(m.psi()) || !std::isfinite(m.vm_pitch()) ||

@@ -60,7 +60,7 @@ class Gateway {
           service_serial(0.0);
           return fd_ >= 0 && measurement_writer_.matched() > 0 && (!host || command_reader_.matched() > 0) &&
                  node_.peers.all_ready(options_.wait_for) &&
-                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) && recorded();
+                 node_.peers.all_reach_if_waited("estimator", options_.wait_for, measurement_writer_) && recorded();
         },
         options_.startup_timeout);
     if (!ok) {
@@ -69,7 +69,7 @@ class Gateway {
       node_.log->error("not ready within {} s: serial {} ({}), measurement readers {} (the estimator's among them: {}), "
                        "command writers {}, nodes waited for (--wait-for {}) not ready: {}{}",
                        options_.startup_timeout, options_.port, fd_ >= 0 ? "open" : "not open", measurement_writer_.matched(),
-                       node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) ? "yes" : "no",
+                       node_.peers.all_reach_if_waited("estimator", options_.wait_for, measurement_writer_) ? "yes" : "no",
                        command_reader_.matched(), nodes, waiting.empty() ? "none" : waiting,
                        recorded() ? "" : "; the recorder does not read its measurements, telemetry and link status yet");
       return 1;
@@ -113,9 +113,7 @@ class Gateway {
  private:
   // A recorder it waits for receives every sample (the plant's recorded() says why).
   bool recorded() {
-    return node_.peers.reaches_if_waited(measurement_writer_, "recorder", options_.wait_for) &&
-           node_.peers.reaches_if_waited(telemetry_writer_, "recorder", options_.wait_for) &&
-           node_.peers.reaches_if_waited(link_writer_, "recorder", options_.wait_for);
+    return node_.peers.all_reach_if_waited("recorder", options_.wait_for, measurement_writer_, telemetry_writer_, link_writer_);
   }
 
   // Frame in (read from the device) to measurement published on DDS.
@@ -343,14 +341,7 @@ class Gateway {
   // The set-point in force at the board's time, sent once per board sample: it is also what
   // keeps the board's link alive, at the board's own rate whatever the wall clock does.
   void forward_setpoints() {
-    msg::SetPoint s;
-    fdds::SampleInfo info;
-    while (setpoint_reader_.take(s, info)) {
-      const std::string why = take_setpoint(s, config_.setpoints, schedule_);
-      if (!why.empty())
-        node_.log->error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
-      ack_writer_->reply(setpoint_ack(s, why), info.sample_identity);
-    }
+    take_setpoints(setpoint_reader_, *ack_writer_, config_.setpoints, schedule_, *node_.log);
     if (last_k_ == setpoint_sent_for_k_) return;
     setpoint_sent_for_k_ = last_k_;
     const double t = armed_at_k_ < 0 ? 0.0 : (last_k_ - armed_at_k_) * config_.mpc.Ts;

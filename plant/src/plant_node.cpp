@@ -90,15 +90,14 @@ class PlantNode {
   // has matched it, so the first samples of a node that died just after the start would never
   // reach the recording (their durable history goes with it).
   bool recorded() {
-    return node_.peers.reaches_if_waited(measurement_writer_, "recorder", options_.wait_for) &&
-           node_.peers.reaches_if_waited(truth_writer_, "recorder", options_.wait_for);
+    return node_.peers.all_reach_if_waited("recorder", options_.wait_for, measurement_writer_, truth_writer_);
   }
 
   bool wait_for_peers() {
     const bool ok = node_.wait_to_join(
         [&] {
           return measurement_writer_.matched() > 0 && command_reader_.matched() > 0 && node_.peers.all_ready(options_.wait_for) &&
-                 node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) && recorded();
+                 node_.peers.all_reach_if_waited("estimator", options_.wait_for, measurement_writer_) && recorded();
         },
         options_.startup_timeout);
     if (!ok && !stop_requested())
@@ -106,7 +105,7 @@ class PlantNode {
                        "among them: {}; command writers {}{})",
                        options_.startup_timeout, join(options_.wait_for), node_.peers.not_ready(options_.wait_for),
                        measurement_writer_.matched(),
-                       node_.peers.reaches_if_waited(measurement_writer_, "estimator", options_.wait_for) ? "yes" : "no",
+                       node_.peers.all_reach_if_waited("estimator", options_.wait_for, measurement_writer_) ? "yes" : "no",
                        command_reader_.matched(), recorded() ? "" : "; the recorder does not read its measurements and truth yet");
     return ok;
   }

@@ -81,10 +81,15 @@ class PeerStates {
     }
     return false;
   }
+  // True once each of `writers` has matched a reader of `consumer`.
+  template <class... W>
+  bool all_reach(const std::string& consumer, const W&... writers) {
+    return (reaches_one_of(writers, {consumer}) && ...);
+  }
   // The same, for a producer that waits for `waited` (--wait-for): only if `consumer` is one.
-  template <class T>
-  bool reaches_if_waited(const Writer<T>& writer, const std::string& consumer, const std::vector<std::string>& waited) {
-    return std::find(waited.begin(), waited.end(), consumer) == waited.end() || reaches_one_of(writer, {consumer});
+  template <class... W>
+  bool all_reach_if_waited(const std::string& consumer, const std::vector<std::string>& waited, const W&... writers) {
+    return std::find(waited.begin(), waited.end(), consumer) == waited.end() || all_reach(consumer, writers...);
   }
   // "plant: running (lockstep, ...)" for every node seen.
   std::vector<std::string> describe();

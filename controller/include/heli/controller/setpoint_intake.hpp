@@ -3,10 +3,13 @@
 // heli/setpoint_ack. Host side only (DDS messages, the run's config): not part of the math core.
 #pragma once
 
+#include <spdlog/spdlog.h>
+
 #include <cmath>
 #include <string>
 
 #include "heli.h"
+#include "heli/common/dds.hpp"
 #include "heli/config/config.hpp"
 #include "heli/controller/setpoint_schedule.hpp"
 
@@ -33,6 +36,19 @@ inline msg::SetpointAck setpoint_ack(const msg::SetPoint& s, const std::string& 
   a.accepted(why.empty());
   a.reason(why.substr(0, 128));
   return a;
+}
+
+// Takes every set-point that `reader` holds into `schedule` and answers each on `answers`,
+// naming it; a refused one is logged as well.
+inline void take_setpoints(AnyDurabilityReader<msg::SetPoint>& reader, Writer<msg::SetpointAck>& answers,
+                           const SetpointLimits& limits, SetpointSchedule& schedule, spdlog::logger& log) {
+  msg::SetPoint s;
+  fdds::SampleInfo info;
+  while (reader.take(s, info)) {
+    const std::string why = take_setpoint(s, limits, schedule);
+    if (!why.empty()) log.error("rejected set-point (theta {}, psi {}, from t = {} s): {}", s.theta(), s.psi(), s.stamp(), why);
+    answers.reply(setpoint_ack(s, why), info.sample_identity);
+  }
 }
 
 }  // namespace heli
