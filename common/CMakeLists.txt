@@ -19,7 +19,7 @@ add_library(heli_realtime src/realtime.cpp)
 target_include_directories(heli_realtime PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 
 # DDS plumbing shared by every node: entities with the topics' QoS, lifecycle, logging, signals.
-add_library(heli_node src/dds.cpp src/dds_security.cpp src/node.cpp src/stale_segments.cpp)
+add_library(heli_node src/bounded_deletion.cpp src/dds.cpp src/dds_security.cpp src/node.cpp src/stale_segments.cpp)
 target_include_directories(heli_node PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(heli_node PUBLIC heli_dds_settings heli_msgs spdlog::spdlog Threads::Threads PRIVATE OpenSSL::Crypto)
 

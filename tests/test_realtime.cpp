@@ -139,11 +139,6 @@ TEST(Realtime, ALockstepFlightIsBatchWorkAndARealTimeOneIsNot) {
   EXPECT_EQ(sim.exit_code(), 0) << sim.err();
 }
 
-// A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs
-// lockstep (no deadline: below a real-time loop beside it); one started with `nice -n 3` (here:
-// the test's own nice, inherited) keeps it. Without a terminal (this test under ctest, or CI) it
-// also takes a session of its own at that nice: in the test's session its nice counted only
-// against the test's own processes, and a lockstep flight beside it starved it.
 // This process without `capability` (effective), as a user's processes are.
 bool without_capability(int capability) {
   __user_cap_header_struct header{_LINUX_CAPABILITY_VERSION_3, 0};
@@ -156,6 +151,7 @@ bool without_capability(int capability) {
 // The kernel lets a caller without CAP_SYS_ADMIN change a session's nice value only 0.1 s after
 // the last change of any session (EAGAIN): the second one here comes at once, and must still hold.
 TEST(Realtime, ASessionNiceRefusedForComingTooSoonAfterAnotherIsSetOnItsTurn) {
+  if (access("/proc/self/autogroup", F_OK) != 0) GTEST_SKIP() << "no autogroup scheduling on this kernel";
   EXPECT_TRUE(test::in_child([] {
     if (!without_capability(CAP_SYS_ADMIN) || setsid() < 0) return false;
     set_session_nice(3);
@@ -164,6 +160,11 @@ TEST(Realtime, ASessionNiceRefusedForComingTooSoonAfterAnotherIsSetOnItsTurn) {
   }));
 }
 
+// A node started by hand (not by heli sim) at nice 0 takes -10 itself where it may, -5 if it runs
+// lockstep (no deadline: below a real-time loop beside it); one started with `nice -n 3` (here:
+// the test's own nice, inherited) keeps it. Without a terminal (this test under ctest, or CI) it
+// also takes a session of its own at that nice: in the test's session its nice counted only
+// against the test's own processes, and a lockstep flight beside it starved it.
 TEST(Realtime, ANodeStartedByHandTakesNiceMinus10WhereItMayAndKeepsAGivenOne) {
   const std::string dir = test::make_test_dir("nice");
   const std::string domain = std::to_string(test::claim_domain(173));

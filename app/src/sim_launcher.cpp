@@ -119,7 +119,7 @@ std::string main_thread_stuck(Child& c, double now) {
 }
 
 // Starts the nodes of one run: this executable, at the nice the run calls for, where the
-// machine allows it (root or CAP_SYS_NICE), so other processes on a busy machine do not starve a
+// machine allows it (root, CAP_SYS_NICE or RLIMIT_NICE), so other processes on a busy machine do not starve a
 // real-time loop past its 200 ms timeouts. A lockstep node has no deadline (its inputs may come
 // late), and it runs flat out: at kNodeNice it starved the real-time runs beside it (a board-sim
 // 200 ms without frames, a plant without commands), so it takes kLockstepNodeNice. Every node
@@ -249,7 +249,7 @@ void stop(std::vector<Child>& children, const std::vector<std::string>& names, d
 void stop_after_freeze(std::vector<Child>& children, Child& frozen, spdlog::logger& log) {
   send_signal(frozen, SIGKILL);
   collect(frozen, true);
-  stop(children, {}, 5.0, log);
+  stop(children, {}, kNodeStopGrace, log);
 }
 
 // "plant 28.1 MiB, estimator 23.4 MiB, ...": each node's peak resident memory (of the larger
@@ -712,7 +712,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
       const int code = done->failure_code;
       log->error("the {} (pid {}) {}{}: stopping the others", done->name, done->pid, describe_exit(done->status),
                  done->killed_by_fault ? " (by --fault; the flight cannot go on without it)" : "");
-      stop(children, {}, 5.0, *log);
+      stop(children, {}, kNodeStopGrace, *log);
       return code;
     }
     // While this launcher itself was not running (the whole machine stalled: two runs on one
@@ -745,22 +745,22 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
     if (wall_seconds() > deadline) {
       log->error("the run did not end within {:.0f} s (flight at t = {:.2f} s): stopping every node", time_limit,
                  watch.run_time());
-      stop(children, {}, 5.0, *log);
+      stop(children, {}, kNodeStopGrace, *log);
       return sim_exit::timed_out;
     }
     watch.wait(0.005);
   }
   if (stop_requested()) {
     log->warn("interrupted: stopping every node");
-    stop(children, {}, 5.0, *log);
+    stop(children, {}, kNodeStopGrace, *log);
     return sim_exit::interrupted;
   }
   const double flown = wall_seconds() - started;
   // A node leaves once the recorder has acknowledged what it wrote (wait_acknowledged_at_exit):
   // with the writers gone, the recording is complete, and the recorder is stopped at once rather
   // than after its quiet time.
-  stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, 5.0, *log);
-  stop(children, {"recorder"}, 5.0, *log);
+  stop(children, {"estimator", "controller", "standby", "setpoints", "board"}, kNodeStopGrace, *log);
+  stop(children, {"recorder"}, kNodeStopGrace, *log);
   for (const Child& c : children) {
     if (succeeded(c) || c.killed_by_fault || c.replaced) continue;
     log->error("the {} {} while stopping", c.name, describe_exit(c.status));

@@ -2,6 +2,8 @@
 #include "heli/common/dds_security.hpp"
 #include "heli/common/node.hpp"
 
+#include "bounded_deletion.hpp"
+
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fastdds/dds/publisher/qos/DataWriterQos.hpp>
 #include <fastdds/dds/subscriber/qos/DataReaderQos.hpp>
@@ -12,12 +14,7 @@
 #include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 #include <fastrtps/utils/IPLocator.h>
 
-#include <execinfo.h>
-#include <pthread.h>
-#include <unistd.h>
-
 #include <algorithm>
-#include <csignal>
 #include <cstdlib>
 #include <deque>
 #include <filesystem>
@@ -318,7 +315,8 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
   ros2_names_ = settings.ros2_names;
   loop_delivery_ = settings.loop_delivery;
   const int domain = settings.domain;
-  participant_ = factory->create_participant(domain, qos, listener);
+  if (listener != nullptr) listener_ = std::make_unique<GuardedParticipantListener>(listener);
+  participant_ = factory->create_participant(domain, qos, listener_.get());
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
@@ -328,22 +326,6 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
 }
 
 namespace {
-
-// The handler that a hung deletion's thread runs: its stack, to stderr (the node's log).
-void write_stack(int) {
-  void* frames[64];
-  backtrace_symbols_fd(frames, backtrace(frames, 64), STDERR_FILENO);
-}
-
-void write_stack_of(std::thread& thread) {
-  void* warm_up[1];
-  backtrace(warm_up, 1);  // loads libgcc's unwinder here, not in the signal handler
-  struct sigaction action {};
-  action.sa_handler = write_stack;
-  sigaction(SIGUSR2, &action, nullptr);
-  pthread_kill(thread.native_handle(), SIGUSR2);
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));
-}
 
 // Fast DDS 2.9 releases a writer's samples in its destructor without the lock its periodic
 // heartbeat takes, which can then spin for ever (eProsima/Fast-DDS#4076, fixed in 2.10+; seen
@@ -363,33 +345,13 @@ void delete_participant(fdds::DomainParticipant* participant, fdds::Publisher* p
 }  // namespace
 
 Participant::~Participant() {
-  struct Done {
-    std::mutex mutex;
-    std::condition_variable changed;
-    bool done = false;
-  };
-  auto state = std::make_shared<Done>();
-  std::thread deletion([state, participant = participant_, publisher = publisher_] {
-    delete_participant(participant, publisher);
-    std::lock_guard<std::mutex> lock(state->mutex);
-    state->done = true;
-    state->changed.notify_all();
-  });
-  std::unique_lock<std::mutex> lock(state->mutex);
-  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), [&] { return state->done; })) {
-    lock.unlock();
-    deletion.join();
-    return;
-  }
-  lock.unlock();
-  node_logger(name_)->error("Fast DDS did not finish deleting the participant within {:g} s; the node exits without it. "
-                            "The deleting thread's stack:",
-                            kTeardownPatience);
-  write_stack_of(deletion);
-  deletion.detach();
-  // Fast DDS's threads may still call the listeners: they live on with it, until the process exits.
+  fdds::DomainParticipant* participant = participant_;
+  fdds::Publisher* publisher = publisher_;
+  if (delete_within_patience([=] { delete_participant(participant, publisher); }, *node_logger(name_))) return;
+  // Fast DDS's threads may still call the listeners: they stay, closed, until the process exits.
+  if (listener_) listener_.release()->close();
+  for (auto& listener : reader_listeners_) listener.release()->close();
   for (auto& listener : writer_listeners_) listener.release();
-  for (auto& listener : reader_listeners_) listener.release();
 }
 
 fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {

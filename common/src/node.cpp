@@ -22,10 +22,6 @@ std::thread::id g_heartbeat_thread;
 // its first start-up wait (0: none yet), from which its start-up timeout runs.
 bool g_joining = false;
 double g_first_join = 0;
-
-// How long an exiting node waits for its peers to acknowledge its last state (s): a frozen peer
-// costs at most this much at exit.
-constexpr double kLastStateTimeout = 1.0;
 }  // namespace
 
 void beat_heartbeat() {

@@ -15,21 +15,24 @@
 
 namespace heli {
 
-// heli sim starts up to 8 nodes, each in a session of its own.
-constexpr int kSessionNiceAttempts = 10;
+// A caller without CAP_SYS_ADMIN may change a session's nice value only 0.1 s after any
+// session's last change (EAGAIN): heli sim's nodes, started together, take turns, up to 2 s.
+constexpr int kSessionNiceTurns = 20;
 
 void set_session_nice(int nice) {
   const int group = ::open("/proc/self/autogroup", O_WRONLY | O_CLOEXEC);
   if (group < 0) return;  // no autogroup scheduling: nice alone decides
   char text[16];
   const char* end = std::to_chars(text, text + sizeof text, nice).ptr;
-  // Refused without the right to raise a priority (EPERM): the session keeps its nice value. A
-  // caller without CAP_SYS_ADMIN may change one only 0.1 s after any session's last change
-  // (EAGAIN), which heli sim's nodes, started together, would all meet: each waits its turn.
-  for (int attempt = 0; attempt < kSessionNiceAttempts; ++attempt) {
-    if (::write(group, text, std::size_t(end - text)) >= 0 || errno != EAGAIN) break;
-    const timespec turn{0, 110'000'000};
-    ::nanosleep(&turn, nullptr);
+  // Refused without the right to raise a priority (EPERM): the session keeps its nice value.
+  for (int turn = 0; ::write(group, text, std::size_t(end - text)) < 0 && errno == EAGAIN; ++turn) {
+    if (turn == kSessionNiceTurns) {
+      static const char refused[] = "heli: the kernel did not take this session's nice value within 2 s (EAGAIN)\n";
+      [[maybe_unused]] const ssize_t said = ::write(STDERR_FILENO, refused, sizeof refused - 1);
+      break;
+    }
+    const timespec wait{0, 110'000'000};
+    ::nanosleep(&wait, nullptr);
   }
   ::close(group);
 }

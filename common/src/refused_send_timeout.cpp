@@ -12,9 +12,7 @@
 // in every executable linked with it.
 #include <dlfcn.h>
 #include <sys/socket.h>
-#include <sys/syscall.h>
 #include <sys/time.h>
-#include <unistd.h>
 
 #include <cerrno>
 #include <cstring>
@@ -23,16 +21,8 @@ namespace {
 
 using SetsockoptFunction = int (*)(int, int, int, const void*, socklen_t);
 
-// The system call itself, should no later library define setsockopt() (a static C library).
-int kernel_setsockopt(int socket, int level, int name, const void* value, socklen_t size) {
-  return int(syscall(SYS_setsockopt, socket, level, name, value, size));
-}
-
 SetsockoptFunction c_library_setsockopt() {
-  static const auto next = [] {
-    const auto found = reinterpret_cast<SetsockoptFunction>(dlsym(RTLD_NEXT, "setsockopt"));
-    return found != nullptr ? found : &kernel_setsockopt;
-  }();
+  static const auto next = reinterpret_cast<SetsockoptFunction>(dlsym(RTLD_NEXT, "setsockopt"));
   return next;
 }
 

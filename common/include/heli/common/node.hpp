@@ -21,6 +21,15 @@
 
 namespace heli {
 
+// s heli sim gives a node between its SIGTERM and a SIGKILL.
+constexpr double kNodeStopGrace = 5.0;
+// s an exiting node waits for its peers to acknowledge its last state: a frozen peer costs at
+// most this much at exit.
+constexpr double kLastStateTimeout = 1.0;
+// A node's stop: its writers' last samples acknowledged, its last state, its participant deleted.
+static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDumpWait < kNodeStopGrace,
+              "a node must stop within heli sim's grace");
+
 // SIGINT, SIGTERM and SIGHUP (unless ignored, as under nohup) set the flag that stop_requested()
 // reads; nodes poll it between waits.
 // Polling it also beats the node's heartbeat (beat_heartbeat(), from the main thread only): every

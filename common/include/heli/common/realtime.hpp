@@ -27,7 +27,8 @@ struct RealtimeOutcome {
 };
 RealtimeOutcome apply_realtime(const RealtimeSettings& settings);
 
-// The nice values of heli's nodes where the machine allows it (root or CAP_SYS_NICE). A loop on
+// The nice values of heli's nodes where the machine allows it (root, CAP_SYS_NICE, or a nice
+// limit that allows it, RLIMIT_NICE). A loop on
 // the wall clock comes first, so other work on a busy machine does not starve it past its 200 ms
 // timeouts. A lockstep node has no deadline but runs flat out: it comes below the real-time loops
 // (at their level it starved one beside it) and above ordinary work (at 0, beside two CPU hogs,
@@ -38,7 +39,7 @@ constexpr int kLockstepNodeNice = -5;
 // With autogroup scheduling (Linux's default), nice acts only between the processes of one
 // session: the CPU is shared between sessions first, by each session's own nice value. Sets this
 // process's session's nice value (`/proc/self/autogroup`), so call it in a session of its own.
-// Async-signal-safe (no stdio, no allocation): heli sim calls it in a child forked from its
+// Without CAP_SYS_ADMIN it may wait up to 2 s for its turn (realtime.cpp). Async-signal-safe (no stdio, no allocation): heli sim calls it in a child forked from its
 // multithreaded launcher, before the exec.
 void set_session_nice(int nice);
 
