@@ -68,10 +68,10 @@ bool answered(Reader<msg::ActuatorCommand>& commands, Waiter& arrived, long k, d
 }
 
 int plant(const DdsSettings& settings, long samples, double period) {
+  Waiter arrived;  // before the participant, whose reader notifies it until it is deleted
   Participant dds(settings, "plant");
   Writer<msg::Measurement> measurements = dds.writer<msg::Measurement>();
   Reader<msg::ActuatorCommand> commands = dds.reader<msg::ActuatorCommand>(ReaderHistory::latest);
-  Waiter arrived;
   commands.notify(arrived);
   // Until the whole chain has matched (the relays' writers too), measurement 0 goes out again
   // every 50 ms; the timed samples are k = 1 .. SAMPLES.

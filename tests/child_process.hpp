@@ -24,6 +24,16 @@ bool in_child(F child) {
   return WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
+// Runs `child` (an exit code) in a forked process; its exit code, or -1 if a signal ended it.
+template <class F>
+int exit_code_in_child(F child) {
+  const pid_t pid = fork();
+  if (pid == 0) _exit(child());
+  int status = 0;
+  waitpid(pid, &status, 0);
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
 // From now on the kernel refuses system call `number` to this process (EPERM).
 inline bool refuse_system_call(long number) {
   sock_filter filter[] = {

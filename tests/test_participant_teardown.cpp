@@ -1,13 +1,14 @@
 // A participant's deletion is bounded where the process asks for it (heli's main does): one that
 // Fast DDS cannot finish (here a reader's callback that never returns, which the deletion waits
-// for) is left running after kTeardownPatience, with its thread's stack in the log, so a node
-// still stops within heli sim's grace.
+// for) ends the process after kTeardownPatience with kDeletionHungExit and the deleting thread's
+// stack in its log, so a node always stops within heli sim's grace.
 #include <gtest/gtest.h>
 #include <fcntl.h>
 #include <sys/prctl.h>
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <csignal>
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
 #include <fstream>
@@ -48,17 +49,13 @@ struct Callback {
   bool first = true;
 };
 
-struct Deletion {
-  double seconds = -1;  // -1: no sample arrived
-  bool participant_gone = false;
-};
-
 // Deletes a participant whose reader took a sample, with this process's stderr in `log_path`;
-// when `hold_the_callback`, that reader's callback is running and never returns.
-Deletion delete_participant(int domain, bool hold_the_callback, const std::string& log_path) {
+// when `hold_the_callback`, that reader's callback is running and never returns. The seconds the
+// deletion took (-1: no sample came).
+double delete_participant(int domain, bool hold_the_callback, const std::string& log_path) {
   const int log = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   ::dup2(log, STDERR_FILENO);
-  abandon_hung_participant_deletions();
+  bound_participant_deletions();
   const DdsSettings settings = on_domain(domain);
   const pid_t sender = start_sender(settings);
   auto receiver = std::make_unique<Participant>(settings, "teardown_receiver");
@@ -70,14 +67,14 @@ Deletion delete_participant(int domain, bool hold_the_callback, const std::strin
     shared->entered.set_value();
     if (hold_the_callback) shared->never.get_future().wait();
   });
-  Deletion d;
-  if (shared->entered.get_future().wait_for(std::chrono::seconds(30)) != std::future_status::ready) return d;
+  if (shared->entered.get_future().wait_for(std::chrono::seconds(30)) != std::future_status::ready) return -1;
   const auto start = Clock::now();
+  std::fprintf(stderr, "deleting at %lld ns\n", static_cast<long long>(start.time_since_epoch().count()));
   receiver.reset();
-  d.seconds = std::chrono::duration<double>(Clock::now() - start).count();
-  d.participant_gone = fdds::DomainParticipantFactory::get_instance()->lookup_participant(domain) == nullptr;
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  const bool gone = fdds::DomainParticipantFactory::get_instance()->lookup_participant(domain) == nullptr;
   kill(sender, SIGKILL);
-  return d;
+  return gone ? seconds : -2;
 }
 
 std::string read_file(const std::string& path) {
@@ -87,16 +84,19 @@ std::string read_file(const std::string& path) {
   return text.str();
 }
 
-TEST(ParticipantTeardown, AHungDeletionIsLeftAfterThePatienceWithItsStackInTheLog) {
+TEST(ParticipantTeardown, AHungDeletionEndsTheProcessAfterThePatienceWithItsStackInTheLog) {
   const int domain = test::claim_domain(192);
   const std::string log = test::make_test_dir("teardown-hung") + "/receiver.log";
-  EXPECT_TRUE(test::in_child([&] {
-    const Deletion d = delete_participant(domain, true, log);
-    return d.seconds >= kTeardownPatience && d.seconds < kTeardownPatience + kStackDumpWait + 0.5 &&
-           !d.participant_gone;
-  }));
+  EXPECT_EQ(test::exit_code_in_child([&] { return int(delete_participant(domain, true, log)); }), kDeletionHungExit);
+  const double ended = Clock::now().time_since_epoch().count() * 1e-9;  // steady_clock: the system's monotonic clock
   const std::string text = read_file(log);
-  EXPECT_NE(text.find("[teardown_receiver] error: Fast DDS did not finish deleting the participant within 1.5 s"),
+  const std::size_t at = text.find("deleting at ");
+  ASSERT_NE(at, std::string::npos) << text;
+  const double deleting = std::stod(text.substr(at + 12)) * 1e-9;
+  EXPECT_GE(ended - deleting, kTeardownPatience) << text;
+  EXPECT_LT(ended - deleting, kTeardownPatience + kStackDumpWait + 0.5) << text;
+  EXPECT_NE(text.find("[teardown_receiver] error: Fast DDS did not finish deleting the participant within 1.5 s: "
+                      "exiting with code 70"),
             std::string::npos)
       << text;
   // backtrace_symbols_fd's frames: the thread waits inside Fast DDS's deletion.
@@ -108,8 +108,8 @@ TEST(ParticipantTeardown, ADeletionThatFinishesIsWaitedForAndNotReported) {
   const int domain = test::claim_domain(193);
   const std::string log = test::make_test_dir("teardown-clean") + "/receiver.log";
   EXPECT_TRUE(test::in_child([&] {
-    const Deletion d = delete_participant(domain, false, log);
-    return d.seconds >= 0 && d.seconds < kTeardownPatience && d.participant_gone;
+    const double seconds = delete_participant(domain, false, log);
+    return seconds >= 0 && seconds < kTeardownPatience;  // and the participant gone (-2 if not)
   }));
   EXPECT_EQ(read_file(log).find("did not finish"), std::string::npos) << read_file(log);
 }

@@ -1,73 +1,60 @@
 #include "bounded_deletion.hpp"
 
+#include <execinfo.h>
 #include <pthread.h>
-#include <semaphore.h>
 #include <unistd.h>
 
 #include <atomic>
-#include <cerrno>
 #include <chrono>
 #include <condition_variable>
 #include <csignal>
-#include <ctime>
-#include <execinfo.h>
+#include <cstdlib>
 #include <memory>
 #include <mutex>
-#include <system_error>
 #include <thread>
 
 #include "heli/common/dds.hpp"
+#include "heli/common/node.hpp"
 
 namespace heli {
 namespace {
 
 std::atomic<bool> deletions_bounded{false};
 
-sem_t stack_written;
-
-// The signal handler that a hung deletion's thread runs: its stack, to stderr (the node's log).
-void write_stack(int) {
-  const int saved = errno;
+// The signal handler that a hung deletion's thread runs: its stack to stderr (the node's log),
+// and the process's end.
+void write_stack_and_exit(int) {
   void* frames[64];
   backtrace_symbols_fd(frames, backtrace(frames, 64), STDERR_FILENO);
-  sem_post(&stack_written);
-  errno = saved;
+  _exit(kDeletionHungExit);
 }
 
-// Has `thread` write its stack, and waits for it up to kStackDumpWait.
-void write_stack_of(std::thread& thread) {
+[[noreturn]] void exit_with_stack_of(std::thread& thread) {
   void* warm_up[1];
   backtrace(warm_up, 1);  // loads libgcc's unwinder here, not in the signal handler
-  sem_init(&stack_written, 0, 0);
-  struct sigaction action {}, previous {};
-  action.sa_handler = write_stack;
-  action.sa_flags = SA_RESTART;
-  sigaction(SIGUSR2, &action, &previous);
-  if (pthread_kill(thread.native_handle(), SIGUSR2) == 0) {
-    timespec until{};
-    clock_gettime(CLOCK_REALTIME, &until);
-    until.tv_nsec += long(kStackDumpWait * 1e9);
-    until.tv_sec += until.tv_nsec / 1000000000;
-    until.tv_nsec %= 1000000000;
-    while (sem_timedwait(&stack_written, &until) != 0 && errno == EINTR) {
-    }
-  }
-  sigaction(SIGUSR2, &previous, nullptr);
+  struct sigaction action {};
+  action.sa_handler = write_stack_and_exit;
+  sigaction(SIGUSR2, &action, nullptr);
+  pthread_kill(thread.native_handle(), SIGUSR2);
+  std::this_thread::sleep_for(std::chrono::duration<double>(kStackDumpWait));
+  std::_Exit(kDeletionHungExit);  // the thread did not take the signal in time
 }
 
 }  // namespace
 
-void abandon_hung_participant_deletions() { deletions_bounded = true; }
+void bound_participant_deletions() { deletions_bounded = true; }
 
-bool delete_within_patience(const std::function<void()>& deletion, spdlog::logger& log) {
+void delete_within_patience(const std::function<void()>& deletion, const std::string& name) {
+  if (!deletions_bounded) return deletion();
   struct Done {
     std::mutex mutex;
     std::condition_variable changed;
     bool done = false;
   };
-  auto state = std::make_shared<Done>();
+  std::shared_ptr<Done> state;
   std::thread deleting;
   try {
+    state = std::make_shared<Done>();
     deleting = std::thread([state, deletion] {
       sigset_t dump;
       sigemptyset(&dump);
@@ -78,31 +65,19 @@ bool delete_within_patience(const std::function<void()>& deletion, spdlog::logge
       state->done = true;
       state->changed.notify_all();
     });
-  } catch (const std::system_error&) {  // no thread to be had (the process limit): here, then
-    deletion();
-    return true;
+  } catch (...) {  // no memory or thread to be had (the process limit): here, unbounded
+    return deletion();
   }
-  const auto finished = [&] { return state->done; };
   std::unique_lock<std::mutex> lock(state->mutex);
-  if (!deletions_bounded) state->changed.wait(lock, finished);
-  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), finished)) {
+  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), [&] { return state->done; })) {
     lock.unlock();
     deleting.join();
-    return true;
+    return;
   }
-  lock.unlock();
-  log.error("Fast DDS did not finish deleting the participant within {:g} s; left running. Its thread's stack:",
-            kTeardownPatience);
-  write_stack_of(deleting);
-  lock.lock();
-  if (state->done) {
-    lock.unlock();
-    deleting.join();
-    log.warn("the participant's deletion finished after all");
-    return true;
-  }
-  deleting.detach();
-  return false;
+  node_logger(name)->error("Fast DDS did not finish deleting the participant within {:g} s: exiting with code {}. "
+                           "The deleting thread's stack:",
+                           kTeardownPatience, kDeletionHungExit);
+  exit_with_stack_of(deleting);
 }
 
 }  // namespace heli

@@ -1,15 +1,14 @@
 // Deleting a DDS participant within a bound (Participant::~Participant).
 #pragma once
 
-#include <spdlog/spdlog.h>
-
 #include <functional>
+#include <string>
 
 namespace heli {
 
-// Runs `deletion` on a thread of its own and waits for it: for ever, or, once
-// abandon_hung_participant_deletions() was called, up to kTeardownPatience. A deletion still
-// running then is logged with its thread's stack and left to run on: false.
-bool delete_within_patience(const std::function<void()>& deletion, spdlog::logger& log);
+// Runs `deletion` and waits for it: for ever, or, once bound_participant_deletions() was called,
+// up to kTeardownPatience on a thread of its own. A deletion still running then is logged (as
+// the participant `name`) with its thread's stack, and the process exits with kDeletionHungExit.
+void delete_within_patience(const std::function<void()>& deletion, const std::string& name);
 
 }  // namespace heli

@@ -315,8 +315,7 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
   ros2_names_ = settings.ros2_names;
   loop_delivery_ = settings.loop_delivery;
   const int domain = settings.domain;
-  if (listener != nullptr) listener_ = std::make_unique<GuardedParticipantListener>(listener);
-  participant_ = factory->create_participant(domain, qos, listener_.get());
+  participant_ = factory->create_participant(domain, qos, listener);
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
@@ -347,11 +346,7 @@ void delete_participant(fdds::DomainParticipant* participant, fdds::Publisher* p
 Participant::~Participant() {
   fdds::DomainParticipant* participant = participant_;
   fdds::Publisher* publisher = publisher_;
-  if (delete_within_patience([=] { delete_participant(participant, publisher); }, *node_logger(name_))) return;
-  // Fast DDS's threads may still call the listeners: they stay, closed, until the process exits.
-  if (listener_) listener_.release()->close();
-  for (auto& listener : reader_listeners_) listener.release()->close();
-  for (auto& listener : writer_listeners_) listener.release();
+  delete_within_patience([=] { delete_participant(participant, publisher); }, name_);
 }
 
 fdds::Topic* Participant::topic(const char* name, fdds::TopicDataType* type) {

@@ -16,7 +16,7 @@
 namespace heli {
 
 // A caller without CAP_SYS_ADMIN may change a session's nice value only 0.1 s after any
-// session's last change (EAGAIN): heli sim's nodes, started together, take turns, up to 2 s.
+// session's last change (EAGAIN): heli sim's nodes, started together, take turns, up to 2.2 s.
 constexpr int kSessionNiceTurns = 20;
 
 void set_session_nice(int nice) {
@@ -27,7 +27,7 @@ void set_session_nice(int nice) {
   // Refused without the right to raise a priority (EPERM): the session keeps its nice value.
   for (int turn = 0; ::write(group, text, std::size_t(end - text)) < 0 && errno == EAGAIN; ++turn) {
     if (turn == kSessionNiceTurns) {
-      static const char refused[] = "heli: the kernel did not take this session's nice value within 2 s (EAGAIN)\n";
+      static const char refused[] = "heli: the kernel did not take this session's nice value within 2.2 s (EAGAIN)\n";
       [[maybe_unused]] const ssize_t said = ::write(STDERR_FILENO, refused, sizeof refused - 1);
       break;
     }

@@ -361,9 +361,9 @@ struct FoxgloveBridge::Impl {
 
   BridgeOptions options;
   std::shared_ptr<spdlog::logger> log;
+  Waiter waiter;  // before the participant, whose readers notify it until it is deleted
   Participant dds;
   NodeLifecycle lifecycle;
-  Waiter waiter;  // before the readers that notify it
   std::vector<std::unique_ptr<Topic>> topics;
   std::string server_info, advertise;
   WsServer server;

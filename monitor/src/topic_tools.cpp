@@ -71,9 +71,9 @@ void print_sample(const T& sample, EchoFormat format, bool first) {
 
 template <class T>
 int echo(const Config& config, const EchoOptions& options) {
+  Waiter waiter;  // before the participant, whose reader notifies it until it is deleted
   Participant dds(config.dds, "echo");
   Reader<T> reader = dds.reader<T>(ReaderHistory::all);
-  Waiter waiter;
   reader.notify(waiter);
   long printed = 0;
   T sample;
@@ -113,9 +113,9 @@ IntervalStats stats_of(const std::deque<double>& intervals) {
 template <class T>
 int hz(const Config& config, const HzOptions& options) {
   DiscoveryTracker discovery;
+  Waiter waiter;  // before the participant, whose reader notifies it until it is deleted
   Participant dds(config.dds, "hz", &discovery);
   Reader<T> reader = dds.reader<T>(ReaderHistory::all);
-  Waiter waiter;
   reader.notify(waiter);
   std::deque<double> intervals;
   double last = -1, next_print = wall_seconds() + options.period;

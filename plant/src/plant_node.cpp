@@ -343,13 +343,13 @@ class PlantNode {
   double start_wall_ = 0, published_at_ = 0;
   RealTimeClock clock_{0, 0};
   std::vector<double> latencies_;
+  Waiter waiter_;  // before the participant, whose reader notifies it until it is deleted
   NodeContext node_;
   Writer<msg::Measurement> measurement_writer_;
   Writer<msg::PlantTruth> truth_writer_;
   Reader<msg::ActuatorCommand> command_reader_;
   Reader<msg::ArmRequest> arm_reader_;
   Writer<msg::ArmReply> arm_reply_writer_;
-  Waiter waiter_;
 };
 
 }  // namespace

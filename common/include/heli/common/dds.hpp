@@ -11,7 +11,6 @@
 #include <memory>
 #include <mutex>
 #include <fastdds/dds/domain/DomainParticipant.hpp>
-#include <fastdds/dds/domain/DomainParticipantListener.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
 #include <fastdds/dds/publisher/DataWriterListener.hpp>
 #include <fastdds/dds/publisher/Publisher.hpp>
@@ -188,25 +187,18 @@ bool wait_acknowledged_at_exit(W&... writers) {
 // under a running callback is a use-after-free (a stopping estimator once died of SIGSEGV).
 struct ReaderCallbacks : fdds::DataReaderListener {
   void on_data_available(fdds::DataReader*) override {
-    std::lock_guard<std::timed_mutex> lock(mutex);
+    std::lock_guard<std::mutex> lock(mutex);
     if (data) data();
   }
   void on_liveliness_changed(fdds::DataReader*, const fdds::LivelinessChangedStatus& s) override {
-    std::lock_guard<std::timed_mutex> lock(mutex);
+    std::lock_guard<std::mutex> lock(mutex);
     if (!liveliness) return;
     const Liveliness change = s.alive_count_change > 0       ? Liveliness::alive
                               : s.not_alive_count_change > 0 ? Liveliness::lost
                                                              : Liveliness::gone;
     liveliness(s.last_publication_handle, change);
   }
-  // No callback runs after this, unless one has held on for over 0.1 s (hung).
-  void close() {
-    if (!mutex.try_lock_for(std::chrono::milliseconds(100))) return;
-    data = nullptr;
-    liveliness = nullptr;
-    mutex.unlock();
-  }
-  std::timed_mutex mutex;  // held while a callback runs, so replacing one waits for it
+  std::mutex mutex;  // held while a callback runs, so replacing one waits for it
   std::function<void()> data;
   std::function<void(const fdds::InstanceHandle_t&, Liveliness)> liveliness;
 };
@@ -233,13 +225,13 @@ class Reader {
   // a thread wake-up per hop, which is most of the latency of a lockstep chain.
   // An empty callback removes it; it returns once a callback in progress has finished.
   void on_data(std::function<void()> callback) {
-    std::lock_guard<std::timed_mutex> lock(callbacks_->mutex);
+    std::lock_guard<std::mutex> lock(callbacks_->mutex);
     callbacks_->data = std::move(callback);
   }
   // Calls `callback(writer, change)` on a DDS thread whenever a matched writer's liveliness
   // changes.
   void on_liveliness(std::function<void(const fdds::InstanceHandle_t&, Liveliness)> callback) {
-    std::lock_guard<std::timed_mutex> lock(callbacks_->mutex);
+    std::lock_guard<std::mutex> lock(callbacks_->mutex);
     callbacks_->liveliness = std::move(callback);
   }
   // Wakes `waiter` whenever data arrives.
@@ -275,52 +267,24 @@ class AnyDurabilityReader {
   std::set<SampleIdentity> seen_;
 };
 
-// s a participant's deletion may take where hung deletions are abandoned, and s the stack of
+// s a participant's deletion may take where deletions are bounded, and s the stack of a hung
 // one then takes to write (node.hpp adds up a node's stop).
 constexpr double kTeardownPatience = 1.5;
 constexpr double kStackDumpWait = 0.3;
+// The exit code of a process whose participant's deletion did not finish within the patience.
+constexpr int kDeletionHungExit = 70;
 
-// From now on a participant's deletion that outlasts kTeardownPatience (a hang in Fast DDS) is
-// logged with its thread's stack and left to run on, and the participant's callbacks end. Only
-// for a process that then ends with _Exit (heli's main), since Fast DDS's static destructors
-// would wait for the deletion left running.
-void abandon_hung_participant_deletions();
-
-// The caller's discovery callbacks, until the participant closes them (its deletion was left
-// running, and the caller's listener may be gone while Fast DDS still calls).
-class GuardedParticipantListener : public fdds::DomainParticipantListener {
- public:
-  explicit GuardedParticipantListener(fdds::DomainParticipantListener* target) : target_(target) {}
-  void on_participant_discovery(fdds::DomainParticipant* p, eprosima::fastrtps::rtps::ParticipantDiscoveryInfo&& info) override {
-    std::lock_guard<std::timed_mutex> lock(mutex_);
-    if (target_) target_->on_participant_discovery(p, std::move(info));
-  }
-  void on_subscriber_discovery(fdds::DomainParticipant* p, eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) override {
-    std::lock_guard<std::timed_mutex> lock(mutex_);
-    if (target_) target_->on_subscriber_discovery(p, std::move(info));
-  }
-  void on_publisher_discovery(fdds::DomainParticipant* p, eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) override {
-    std::lock_guard<std::timed_mutex> lock(mutex_);
-    if (target_) target_->on_publisher_discovery(p, std::move(info));
-  }
-  // No callback reaches the target after this, unless one has held on for over 0.1 s (hung).
-  void close() {
-    if (!mutex_.try_lock_for(std::chrono::milliseconds(100))) return;
-    target_ = nullptr;
-    mutex_.unlock();
-  }
-
- private:
-  std::timed_mutex mutex_;
-  fdds::DomainParticipantListener* target_;
-};
+// From now on a participant's deletion that outlasts kTeardownPatience (a hang in Fast DDS) ends
+// the process with kDeletionHungExit, after its log has the deleting thread's stack. heli's main
+// asks for it, so that a node always stops; a test binary waits.
+void bound_participant_deletions();
 
 class Participant {
  public:
   // `listener` (optional) gets the discovery callbacks from the very start: set later, it would
   // miss the peers discovered in between.
   Participant(const DdsSettings& settings, const std::string& name, fdds::DomainParticipantListener* listener = nullptr);
-  // Deletes the participant and all it holds (abandon_hung_participant_deletions() bounds it).
+  // Deletes the participant and all it holds (bound_participant_deletions() bounds it).
   ~Participant();
   Participant(const Participant&) = delete;
   Participant& operator=(const Participant&) = delete;
@@ -369,9 +333,7 @@ class Participant {
   fdds::Publisher* publisher_ = nullptr;
   fdds::Subscriber* subscriber_ = nullptr;
   std::map<std::string, fdds::Topic*> topics_;
-  // Destroyed after the writers and readers (the participant's destructor deletes them), or
-  // never, with a deletion left running.
-  std::unique_ptr<GuardedParticipantListener> listener_;
+  // Destroyed after the writers and readers (the participant's destructor deletes them).
   std::vector<std::unique_ptr<MatchedReaders>> writer_listeners_;
   std::vector<std::unique_ptr<ReaderCallbacks>> reader_listeners_;
   bool data_sharing_ = false;

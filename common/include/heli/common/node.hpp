@@ -26,8 +26,9 @@ constexpr double kNodeStopGrace = 5.0;
 // s an exiting node waits for its peers to acknowledge its last state: a frozen peer costs at
 // most this much at exit.
 constexpr double kLastStateTimeout = 1.0;
-// A node's stop: its writers' last samples acknowledged, its last state, its participant deleted.
-static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDumpWait < kNodeStopGrace,
+// A node's stop: its writers' last samples acknowledged, its last state, its participant deleted
+// (or its stack written), and 0.2 s for the 50 ms slices that the acknowledgement waits poll in.
+static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDumpWait + 0.2 <= kNodeStopGrace,
               "a node must stop within heli sim's grace");
 
 // SIGINT, SIGTERM and SIGHUP (unless ignored, as under nohup) set the flag that stop_requested()

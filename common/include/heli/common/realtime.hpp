@@ -39,8 +39,9 @@ constexpr int kLockstepNodeNice = -5;
 // With autogroup scheduling (Linux's default), nice acts only between the processes of one
 // session: the CPU is shared between sessions first, by each session's own nice value. Sets this
 // process's session's nice value (`/proc/self/autogroup`), so call it in a session of its own.
-// Without CAP_SYS_ADMIN it may wait up to 2 s for its turn (realtime.cpp). Async-signal-safe (no stdio, no allocation): heli sim calls it in a child forked from its
-// multithreaded launcher, before the exec.
+// Without CAP_SYS_ADMIN it may wait up to 2.2 s for its turn (realtime.cpp). Async-signal-safe
+// (no stdio, no allocation): heli sim calls it in a child forked from its multithreaded
+// launcher, before the exec.
 void set_session_nice(int nice);
 
 // A node process started at the default nice value (0) takes `nice` if it may; one started with
