@@ -1,6 +1,5 @@
 #include "heli/common/dds.hpp"
 #include "heli/common/dds_security.hpp"
-#include "heli/common/node.hpp"
 
 #include "bounded_deletion.hpp"
 
