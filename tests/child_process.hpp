@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <csignal>
 #include <cstddef>
 #include <iterator>
 
@@ -24,11 +25,16 @@ bool in_child(F child) {
   return WIFEXITED(status) && WEXITSTATUS(status) == 0;
 }
 
-// Runs `child` (an exit code) in a forked process; its exit code, or -1 if a signal ended it.
+// Runs `child` (an exit code) in a forked process; its exit code, or -1 if a signal ended it
+// (SIGALRM after 60 s: a child that hangs does not hold the test for ctest's whole timeout).
 template <class F>
 int exit_code_in_child(F child) {
   const pid_t pid = fork();
-  if (pid == 0) _exit(child());
+  if (pid == 0) {
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    alarm(60);
+    _exit(child());
+  }
   int status = 0;
   waitpid(pid, &status, 0);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;

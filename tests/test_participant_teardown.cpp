@@ -45,14 +45,15 @@ pid_t start_sender(const DdsSettings& settings) {
 // left running outlives the test's frame.
 struct Callback {
   std::promise<void> entered;
+  std::promise<void> deleting;  // set as the deletion starts
   std::promise<void> never;
   bool first = true;
 };
 
-// Deletes a participant whose reader took a sample, with this process's stderr in `log_path`;
-// when `hold_the_callback`, that reader's callback is running and never returns. The seconds the
-// deletion took (-1: no sample came).
-double delete_participant(int domain, bool hold_the_callback, const std::string& log_path) {
+// Deletes a participant whose reader took a sample, with this process's stderr in `log_path`,
+// while that reader's callback holds on for `hold_s` (< 0: for ever). The seconds the deletion
+// took (-1: no sample came, -2: the participant is still there).
+double delete_participant(int domain, double hold_s, const std::string& log_path) {
   const int log = ::open(log_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   ::dup2(log, STDERR_FILENO);
   bound_participant_deletions();
@@ -61,15 +62,18 @@ double delete_participant(int domain, bool hold_the_callback, const std::string&
   auto receiver = std::make_unique<Participant>(settings, "teardown_receiver");
   Reader<msg::SetPoint> reader = receiver->reader<msg::SetPoint>(ReaderHistory::all);
   auto* shared = new Callback;
-  reader.on_data([shared, hold_the_callback] {
+  reader.on_data([shared, hold_s] {
     if (!shared->first) return;
     shared->first = false;
     shared->entered.set_value();
-    if (hold_the_callback) shared->never.get_future().wait();
+    if (hold_s < 0) shared->never.get_future().wait();
+    shared->deleting.get_future().wait();
+    std::this_thread::sleep_for(std::chrono::duration<double>(hold_s));
   });
   if (shared->entered.get_future().wait_for(std::chrono::seconds(30)) != std::future_status::ready) return -1;
   const auto start = Clock::now();
   std::fprintf(stderr, "deleting at %lld ns\n", static_cast<long long>(start.time_since_epoch().count()));
+  shared->deleting.set_value();
   receiver.reset();
   const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
   const bool gone = fdds::DomainParticipantFactory::get_instance()->lookup_participant(domain) == nullptr;
@@ -87,7 +91,7 @@ std::string read_file(const std::string& path) {
 TEST(ParticipantTeardown, AHungDeletionEndsTheProcessAfterThePatienceWithItsStackInTheLog) {
   const int domain = test::claim_domain(192);
   const std::string log = test::make_test_dir("teardown-hung") + "/receiver.log";
-  EXPECT_EQ(test::exit_code_in_child([&] { return int(delete_participant(domain, true, log)); }), kDeletionHungExit);
+  EXPECT_EQ(test::exit_code_in_child([&] { return int(delete_participant(domain, -1, log)); }), kDeletionHungExit);
   const double ended = Clock::now().time_since_epoch().count() * 1e-9;  // steady_clock: the system's monotonic clock
   const std::string text = read_file(log);
   const std::size_t at = text.find("deleting at ");
@@ -104,12 +108,14 @@ TEST(ParticipantTeardown, AHungDeletionEndsTheProcessAfterThePatienceWithItsStac
   EXPECT_NE(text.find("delete_contained_entities"), std::string::npos) << text;
 }
 
-TEST(ParticipantTeardown, ADeletionThatFinishesIsWaitedForAndNotReported) {
+// The deletion waits for a callback that returns after 0.3 s: the destructor waits for the
+// deletion, which removes the participant.
+TEST(ParticipantTeardown, ADeletionThatFinishesWithinThePatienceIsWaitedForAndNotReported) {
   const int domain = test::claim_domain(193);
   const std::string log = test::make_test_dir("teardown-clean") + "/receiver.log";
   EXPECT_TRUE(test::in_child([&] {
-    const double seconds = delete_participant(domain, false, log);
-    return seconds >= 0 && seconds < kTeardownPatience;  // and the participant gone (-2 if not)
+    const double seconds = delete_participant(domain, 0.3, log);
+    return seconds >= 0.3 && seconds < kTeardownPatience;
   }));
   EXPECT_EQ(read_file(log).find("did not finish"), std::string::npos) << read_file(log);
 }

@@ -34,7 +34,8 @@ const char* const kSimExitCodes =
     "Exit codes: 0 success; 2 bad input (nothing started); 10 the plant or gateway, 11 the estimator, 12 the "
     "controller, 13 the set-point source, 14 the recorder, 15 the virtual board died or froze (no heartbeat); 16 "
     "samples were flown in failsafe (plant or board); 17 the recording misses samples of the flight; 18 the run did "
-    "not end within its time limit; 19 the hot-standby controller died or froze; 130 interrupted.";
+    "not end within its time limit; 19 the hot-standby controller died or froze; 70 Fast DDS did not finish deleting "
+    "heli sim's own participant (a node's: that node's code); 130 interrupted.";
 
 namespace {
 

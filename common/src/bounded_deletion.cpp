@@ -2,15 +2,18 @@
 
 #include <execinfo.h>
 #include <pthread.h>
+#include <sys/time.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <csignal>
+#include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include "heli/common/dds.hpp"
@@ -21,6 +24,8 @@ namespace {
 
 std::atomic<bool> deletions_bounded{false};
 
+void exit_hung(int) { _exit(kDeletionHungExit); }
+
 // The signal handler that a hung deletion's thread runs: its stack to stderr (the node's log),
 // and the process's end.
 void write_stack_and_exit(int) {
@@ -29,15 +34,37 @@ void write_stack_and_exit(int) {
   _exit(kDeletionHungExit);
 }
 
-[[noreturn]] void exit_with_stack_of(std::thread& thread) {
+void on_signal(int signal, void (*handler)(int)) {
+  struct sigaction action {};
+  action.sa_handler = handler;
+  sigaction(signal, &action, nullptr);
+}
+
+// Ends the process within kStackDumpWait, whatever blocks: its buffered output and the log line
+// first, then the deleting thread's stack, if that thread takes the signal in time.
+[[noreturn]] void exit_with_stack_of(std::thread& thread, const std::string& name) {
+  on_signal(SIGALRM, exit_hung);
+  sigset_t alarm;
+  sigemptyset(&alarm);
+  sigaddset(&alarm, SIGALRM);
+  pthread_sigmask(SIG_UNBLOCK, &alarm, nullptr);  // this thread at least takes it
+  const itimerval bound{{0, 0}, {0, long(kStackDumpWait * 1e6)}};
+  setitimer(ITIMER_REAL, &bound, nullptr);
+  std::fflush(nullptr);  // stdout to a file or pipe (heli tune's runs) is buffered
+  try {
+    node_logger(name)->error("Fast DDS did not finish deleting the participant within {:g} s: exiting with code {}. "
+                             "The deleting thread's stack:",
+                             kTeardownPatience, kDeletionHungExit);
+  } catch (...) {
+    static const char line[] = "heli: Fast DDS did not finish deleting a participant: exiting with code 70\n";
+    [[maybe_unused]] const ssize_t written = ::write(STDERR_FILENO, line, sizeof line - 1);
+  }
   void* warm_up[1];
   backtrace(warm_up, 1);  // loads libgcc's unwinder here, not in the signal handler
-  struct sigaction action {};
-  action.sa_handler = write_stack_and_exit;
-  sigaction(SIGUSR2, &action, nullptr);
+  on_signal(SIGUSR2, write_stack_and_exit);
   pthread_kill(thread.native_handle(), SIGUSR2);
-  std::this_thread::sleep_for(std::chrono::duration<double>(kStackDumpWait));
-  std::_Exit(kDeletionHungExit);  // the thread did not take the signal in time
+  std::this_thread::sleep_for(std::chrono::duration<double>(kStackDumpWait));  // the handler or the timer ends it
+  std::_Exit(kDeletionHungExit);
 }
 
 }  // namespace
@@ -68,16 +95,14 @@ void delete_within_patience(const std::function<void()>& deletion, const std::st
   } catch (...) {  // no memory or thread to be had (the process limit): here, unbounded
     return deletion();
   }
+  const auto finished = [&] { return state->done; };
   std::unique_lock<std::mutex> lock(state->mutex);
-  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), [&] { return state->done; })) {
+  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), finished)) {
     lock.unlock();
     deleting.join();
     return;
   }
-  node_logger(name)->error("Fast DDS did not finish deleting the participant within {:g} s: exiting with code {}. "
-                           "The deleting thread's stack:",
-                           kTeardownPatience, kDeletionHungExit);
-  exit_with_stack_of(deleting);
+  exit_with_stack_of(deleting, name);  // under the lock: the thread stays where it hung
 }
 
 }  // namespace heli
