@@ -44,10 +44,10 @@ void on_signal(int signal, void (*handler)(int)) {
 // first, then the deleting thread's stack, if that thread takes the signal in time.
 [[noreturn]] void exit_with_stack_of(std::thread& thread, const std::string& name) {
   on_signal(SIGALRM, exit_hung);
-  sigset_t alarm;
-  sigemptyset(&alarm);
-  sigaddset(&alarm, SIGALRM);
-  pthread_sigmask(SIG_UNBLOCK, &alarm, nullptr);  // this thread at least takes it
+  sigset_t timer_signal;
+  sigemptyset(&timer_signal);
+  sigaddset(&timer_signal, SIGALRM);
+  pthread_sigmask(SIG_UNBLOCK, &timer_signal, nullptr);  // this thread at least takes it
   const itimerval bound{{0, 0}, {0, long(kStackDumpWait * 1e6)}};
   setitimer(ITIMER_REAL, &bound, nullptr);
   std::fflush(nullptr);  // stdout to a file or pipe (heli tune's runs) is buffered
