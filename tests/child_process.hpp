@@ -15,16 +15,6 @@
 
 namespace heli::test {
 
-// Runs `child` in a forked process; true if it returned true.
-template <class F>
-bool in_child(F child) {
-  const pid_t pid = fork();
-  if (pid == 0) _exit(child() ? 0 : 1);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return WIFEXITED(status) && WEXITSTATUS(status) == 0;
-}
-
 // Runs `child` (an exit code) in a forked process; its exit code, or -1 if a signal ended it
 // (SIGALRM after 60 s: a child that hangs does not hold the test for ctest's whole timeout).
 template <class F>
@@ -38,6 +28,12 @@ int exit_code_in_child(F child) {
   int status = 0;
   waitpid(pid, &status, 0);
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+// Runs `child` in a forked process; true if it returned true.
+template <class F>
+bool in_child(F child) {
+  return exit_code_in_child([&] { return child() ? 0 : 1; }) == 0;
 }
 
 // From now on the kernel refuses system call `number` to this process (EPERM).

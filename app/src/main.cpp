@@ -102,9 +102,10 @@ int run_command(int argc, char** argv);
 
 }  // namespace
 
-// Every participant is gone by the time a command returns (bound_participant_deletions), but Fast DDS's static teardown (RTPSDomain::stopAll) still
-// sleeps 100 ms: each node's exit, and so each heli sim run, paid it several times over. The
-// process leaves without static destructors once its output is flushed.
+// Every participant is gone by the time a command returns (bound_participant_deletions), but
+// Fast DDS's static teardown (RTPSDomain::stopAll) still sleeps 100 ms: each node's exit, and so
+// each heli sim run, paid it several times over. The process leaves without static destructors
+// once its output is flushed.
 int main(int argc, char** argv) {
   heli::bound_participant_deletions();
   const int code = run_command(argc, argv);

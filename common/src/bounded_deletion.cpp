@@ -7,12 +7,10 @@
 
 #include <atomic>
 #include <chrono>
-#include <condition_variable>
 #include <csignal>
 #include <cstdio>
 #include <cstdlib>
-#include <memory>
-#include <mutex>
+#include <future>
 #include <string>
 #include <thread>
 
@@ -73,36 +71,27 @@ void bound_participant_deletions() { deletions_bounded = true; }
 
 void delete_within_patience(const std::function<void()>& deletion, const std::string& name) {
   if (!deletions_bounded) return deletion();
-  struct Done {
-    std::mutex mutex;
-    std::condition_variable changed;
-    bool done = false;
-  };
-  std::shared_ptr<Done> state;
+  std::future<void> finished;
   std::thread deleting;
   try {
-    state = std::make_shared<Done>();
-    deleting = std::thread([state, deletion] {
+    std::promise<void> done;
+    finished = done.get_future();
+    deleting = std::thread([deletion, done = std::move(done)]() mutable {
       sigset_t dump;
       sigemptyset(&dump);
       sigaddset(&dump, SIGUSR2);
       pthread_sigmask(SIG_UNBLOCK, &dump, nullptr);
       deletion();
-      std::lock_guard<std::mutex> lock(state->mutex);
-      state->done = true;
-      state->changed.notify_all();
+      done.set_value();
     });
   } catch (...) {  // no memory or thread to be had (the process limit): here, unbounded
     return deletion();
   }
-  const auto finished = [&] { return state->done; };
-  std::unique_lock<std::mutex> lock(state->mutex);
-  if (state->changed.wait_for(lock, std::chrono::duration<double>(kTeardownPatience), finished)) {
-    lock.unlock();
+  if (finished.wait_for(std::chrono::duration<double>(kTeardownPatience)) == std::future_status::ready) {
     deleting.join();
     return;
   }
-  exit_with_stack_of(deleting, name);  // under the lock: the thread stays where it hung
+  exit_with_stack_of(deleting, name);
 }
 
 }  // namespace heli

@@ -28,9 +28,8 @@ struct RealtimeOutcome {
 RealtimeOutcome apply_realtime(const RealtimeSettings& settings);
 
 // The nice values of heli's nodes where the machine allows it (root, CAP_SYS_NICE, or a nice
-// limit that allows it, RLIMIT_NICE). A loop on
-// the wall clock comes first, so other work on a busy machine does not starve it past its 200 ms
-// timeouts. A lockstep node has no deadline but runs flat out: it comes below the real-time loops
+// limit that allows it, RLIMIT_NICE). A loop on the wall clock comes first, so other work on a
+// busy machine does not starve it past its 200 ms timeouts. A lockstep node has no deadline but runs flat out: it comes below the real-time loops
 // (at their level it starved one beside it) and above ordinary work (at 0, beside two CPU hogs,
 // it went without CPU for seconds and its heartbeat lapsed).
 constexpr int kNodeNice = -10;
