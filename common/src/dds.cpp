@@ -314,7 +314,11 @@ Participant::Participant(const DdsSettings& settings, const std::string& name, f
   ros2_names_ = settings.ros2_names;
   loop_delivery_ = settings.loop_delivery;
   const int domain = settings.domain;
-  participant_ = factory->create_participant(domain, qos, listener);
+  // The listener takes what the participant discovers, not its readers' data: with "data on
+  // readers" in its mask (Fast DDS's default, all()), Fast DDS would call the listener's
+  // on_data_on_readers in place of each reader's on_data_available.
+  const fdds::StatusMask mask = fdds::StatusMask::all() >> fdds::StatusMask::data_on_readers();
+  participant_ = factory->create_participant(domain, qos, listener, mask);
   if (participant_ == nullptr)
     throw std::runtime_error("cannot create a DDS participant on domain " + std::to_string(domain));
   publisher_ = participant_->create_publisher(fdds::PUBLISHER_QOS_DEFAULT);
