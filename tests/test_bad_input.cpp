@@ -177,6 +177,11 @@ std::vector<Case> cases() {
       {"cli", {"monitor", "--record", "/proc/heli-run/run.mcap", "--quiet", "--domain", d}, 2, "cannot create the folder /proc/heli-run"},
       {"cli", {"monitor", "--record", "@nothing.mcap", "--quiet", "--domain", d}, 2, "nothing.mcap: already holds a recording"},
       {"cli", {"monitor", "--wait-for-topics", "measurement,bogus", "--quiet", "--domain", d}, 2, "'bogus' is not a heli topic"},
+      {"cli", {"plant", "--wait-for", "estimatr,controller", "--domain", d}, 2,
+       "--wait-for estimatr,controller: 'estimatr' is not a heli node (one of plant, estimator"},
+      {"cli", {"estimator", "--wait-for", "recorder,bogus", "--domain", d}, 2, "'bogus' is not a heli node"},
+      {"cli", {"controller", "--wait-for", "Recorder", "--domain", d}, 2, "'Recorder' is not a heli node"},
+      {"cli", {"gateway", "--port", "/dev/null", "--wait-for", "board-sim", "--domain", d}, 2, "'board-sim' is not a heli node"},
       // Configuration: the file, the key, the value and the rule.
       {"config", {"sim", "--config", "@syntax.yaml", "--domain", d}, 2, "@syntax.yaml: line 2"},
       {"config", {"sim", "--config", "@unknown.yaml", "--domain", d}, 2, "unknown key 'mpc.foo'"},

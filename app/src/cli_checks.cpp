@@ -2,12 +2,14 @@
 
 #include <arpa/inet.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
 #include <system_error>
 
 #include "heli/common/realtime.hpp"
+#include "heli/common/node.hpp"
 #include "heli/common/topics.hpp"
 
 namespace heli {
@@ -70,6 +72,16 @@ std::string bind_address_problem(const std::string& address) {
       inet_pton(AF_INET6, address.c_str(), bytes) == 1)
     return "";
   return "not a numeric IPv4 or IPv6 address (e.g. 127.0.0.1, 0.0.0.0, ::1)";
+}
+
+std::string unknown_node(const std::vector<std::string>& names) {
+  for (const std::string& name : names) {
+    if (std::find(std::begin(kNodeNames), std::end(kNodeNames), name) != std::end(kNodeNames)) continue;
+    std::string list;
+    for (const char* known : kNodeNames) list += (list.empty() ? "" : ", ") + std::string(known);
+    return "'" + name + "' is not a heli node (one of " + list + ")";
+  }
+  return "";
 }
 
 std::string unknown_topic(const std::vector<std::string>& names) {

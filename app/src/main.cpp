@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <iostream>
+#include <tuple>
 
 #include "heli/config/config.hpp"
 #include "heli/common/node.hpp"
@@ -154,14 +155,14 @@ int run_command(int argc, char** argv) {
 
   auto* plant = app.add_subcommand("plant", "the Bullet plant participant");
   heli::PlantNodeOptions plant_options;
-  std::string wait_for = "estimator,controller";
+  std::string plant_wait = "estimator,controller", estimator_wait, controller_wait;
   add_common(plant, common);
   add_realtime(plant, common);
   auto* plant_lockstep = plant->add_flag("--lockstep", "advance only when the command arrived (default)");
   auto* plant_realtime = plant->add_flag("--realtime", "run on the wall clock");
   plant_lockstep->excludes(plant_realtime);
   plant->add_option("--duration", plant_options.duration, "simulated seconds (default run.duration)")->check(heli::finite_range(0.001, 86400.0));
-  plant->add_option("--wait-for", wait_for, "comma-separated nodes that must be ready before the run starts")->capture_default_str();
+  plant->add_option("--wait-for", plant_wait, "comma-separated nodes that must be ready before the run starts")->capture_default_str();
 
   auto* estimator = app.add_subcommand("estimator", "the state-estimator participant");
   heli::EstimatorNodeOptions estimator_options;
@@ -170,8 +171,9 @@ int run_command(int argc, char** argv) {
   estimator->add_flag("--stay", estimator_options.stay, "once the run is over, wait for the next plant instead of exiting");
   estimator->add_flag("--lockstep", estimator_options.lockstep,
                       "the plant runs in lockstep: wait up to 2 s for a measurement before failing safe (not timeouts.estimate)");
-  estimator->add_flag("--wait-for-recorder", estimator_options.wait_for_recorder,
-                      "be ready only once the recorder (heli monitor --record) receives every estimate");
+  estimator->add_option("--wait-for", estimator_wait,
+                        "comma-separated nodes that must be ready before it is; a recorder among them must also "
+                        "receive every estimate (heli sim gives recorder)");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
@@ -184,8 +186,9 @@ int run_command(int argc, char** argv) {
   controller->add_flag("--stay", controller_options.stay, "once the run is over, wait for the next plant instead of exiting");
   controller->add_flag("--lockstep", controller_options.lockstep,
                        "the plant runs in lockstep: wait up to 2 s for an estimate before failing safe (not timeouts.estimate)");
-  controller->add_flag("--wait-for-recorder", controller_options.wait_for_recorder,
-                       "be ready only once the recorder (heli monitor --record) receives every command and status");
+  controller->add_option("--wait-for", controller_wait,
+                         "comma-separated nodes that must be ready before it is; a recorder among them must also "
+                         "receive every command and status (heli sim gives recorder)");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);
@@ -430,6 +433,15 @@ int run_command(int argc, char** argv) {
     }
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at, setpoint_timeout);
     if (*arm || *disarm) return heli::send_arm_request(c, bool(*arm), arm_timeout);
+    if (*gateway && gateway->count("--wait-for") == 0 && gateway_mode == "host") gateway_wait = "estimator,controller";
+    for (auto [cmd, text, nodes] : {std::tuple{plant, &plant_wait, &plant_options.wait_for},
+                                    {estimator, &estimator_wait, &estimator_options.wait_for},
+                                    {controller, &controller_wait, &controller_options.wait_for},
+                                    {gateway, &gateway_wait, &gateway_options.wait_for}})
+      if (*cmd) {
+        *nodes = heli::split_list(*text, ',', true);
+        if (const std::string why = heli::unknown_node(*nodes); !why.empty()) return refuse("--wait-for " + *text, why);
+      }
     heli::install_stop_handlers();
     for (auto [cmd, node] : {std::pair{plant, "plant"}, {estimator, "estimator"}, {controller, "controller"},
                              {gateway, "gateway"}, {board_sim, "board"}})
@@ -441,7 +453,6 @@ int run_command(int argc, char** argv) {
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;
       if (plant->count("--duration") == 0) plant_options.duration = c.duration;
-      plant_options.wait_for = heli::split_list(wait_for, ',', true);
       return heli::run_plant_node(c, plant_options);
     }
     if (*estimator) return heli::run_estimator_node(c, estimator_options);
@@ -457,9 +468,6 @@ int run_command(int argc, char** argv) {
     }
     if (*gateway) {
       gateway_options.mode = gateway_mode == "onboard" ? heli::proto::Mode::onboard_mpc : heli::proto::Mode::host_control;
-      if (gateway->count("--wait-for") == 0 && gateway_options.mode == heli::proto::Mode::host_control)
-        gateway_wait = "estimator,controller";
-      gateway_options.wait_for = heli::split_list(gateway_wait, ',', true);
       return heli::run_gateway(c, gateway_options);
     }
     if (*topics) return heli::run_topics(c, topics_wait);

@@ -635,7 +635,7 @@ int run_sim(const SimOptions& options, const Config& config, const Scenario& sce
   if (host_loop) {
     // --stay: the launcher ends every node itself, once the recording is complete.
     // In lockstep their inputs are late on a busy machine, not lost (topics::kLockstepPatience).
-    std::vector<std::string> loop = {"--stay", "--wait-for-recorder"};
+    std::vector<std::string> loop = {"--stay", "--wait-for", "recorder"};
     if (!on_board && options.lockstep) loop.push_back("--lockstep");
     children.push_back({"estimator", with({"estimator"}, loop), 11});
     children.push_back({"controller", with({"controller", "--wait-setpoints"}, loop), 12});

@@ -142,6 +142,11 @@ std::string PeerStates::not_ready(const std::vector<std::string>& nodes) {
 
 bool PeerStates::all_ready(const std::vector<std::string>& nodes) { return not_ready(nodes).empty(); }
 
+std::string PeerStates::not_ready_note(const std::vector<std::string>& nodes) {
+  const std::string missing = not_ready(nodes);
+  return missing.empty() ? "" : "; --wait-for, not ready: " + missing;
+}
+
 bool PeerStates::reached(const std::string& node, topics::NodeStateValue state) {
   poll();
   auto it = states_.find(node);

@@ -45,17 +45,18 @@ class ControllerNode {
           take_setpoints();
           // Not matched(): the controller's own command reader (watch_owner) is matched too.
           return estimate_reader_.matched() > 0 && node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) &&
-                 (!options_.wait_for_setpoints || schedule_.complete()) && recorded();
+                 (!options_.wait_for_setpoints || schedule_.complete()) && node_.peers.all_ready(options_.wait_for) &&
+                 recorded();
         },
         options_.startup_timeout);
     if (!ok) {
       if (stop_requested()) return 0;
       node_.log->error("not ready within {} s (estimate writers {}, command readers {}, a plant's or gateway's among them: "
-                       "{}, set-point schedule {}{})",
+                       "{}, set-point schedule {}{}{})",
                        options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
                        node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) ? "yes" : "no",
-                       schedule_.complete() ? "complete" : "incomplete",
-                       recorded() ? "" : "; --wait-for-recorder: the recorder does not read its commands and status yet");
+                       schedule_.complete() ? "complete" : "incomplete", node_.peers.not_ready_note(options_.wait_for),
+                       recorded() ? "" : "; the recorder does not read its commands and status yet");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready", and an estimate that arrived
@@ -88,7 +89,7 @@ class ControllerNode {
 
  private:
   bool recorded() {
-    return !options_.wait_for_recorder || node_.peers.all_reach("recorder", command_writer_, status_writer_);
+    return node_.peers.all_reach_if_waited("recorder", options_.wait_for, command_writer_, status_writer_);
   }
 
   // Every set-point is answered on heli/setpoint_ack, so a refusal reaches its sender.

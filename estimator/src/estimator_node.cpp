@@ -69,15 +69,16 @@ class EstimatorNode {
     if (!node_.wait_to_join(
             [&] {
               return measurement_reader_.matched() > 0 &&
-                     node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) && recorded();
+                     node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) &&
+                     node_.peers.all_ready(options_.wait_for) && recorded();
             },
             options_.startup_timeout)) {
       if (stop_requested()) return 0;
       node_.log->error("no plant and controller within {} s (measurement writers {}, estimate readers {}, a controller's "
-                       "among them: {}{})",
+                       "among them: {}{}{})",
                        options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched(),
                        node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) ? "yes" : "no",
-                       recorded() ? "" : "; --wait-for-recorder: the recorder's not among them");
+                       node_.peers.not_ready_note(options_.wait_for), recorded() ? "" : "; the recorder's not among them");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready" (see the controller).
@@ -102,7 +103,7 @@ class EstimatorNode {
   }
 
  private:
-  bool recorded() { return !options_.wait_for_recorder || node_.peers.all_reach("recorder", estimate_writer_); }
+  bool recorded() { return node_.peers.all_reach_if_waited("recorder", options_.wait_for, estimate_writer_); }
 
   void handle(const msg::Measurement& m) {
     if (!std::isfinite(m.theta()) || !std::isfinite(m.psi()) || !std::isfinite(m.vm_pitch()) ||

@@ -31,6 +31,10 @@ constexpr double kLastStateTimeout = 1.0;
 static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDumpWait + 0.2 <= kNodeStopGrace,
               "a node must stop within heli sim's grace");
 
+// The names the nodes report their states under on heli/node_state, which --wait-for takes.
+inline constexpr const char* kNodeNames[] = {"plant",    "estimator", "controller", "standby", "setpoints",
+                                             "recorder", "monitor",   "gateway",    "board"};
+
 // SIGINT, SIGTERM and SIGHUP (unless ignored, as under nohup) set the flag that stop_requested()
 // reads; nodes poll it between waits.
 // Polling it also beats the node's heartbeat (beat_heartbeat(), from the main thread only): every
@@ -79,6 +83,8 @@ class PeerStates {
   // Those of `nodes` that are not, with what was last seen of each: "controller (starting),
   // setpoints (never seen)"; empty when all are ready.
   std::string not_ready(const std::vector<std::string>& nodes);
+  // The same for a start-up error: "; --wait-for, not ready: controller (starting)", or "".
+  std::string not_ready_note(const std::vector<std::string>& nodes);
   bool reached(const std::string& node, topics::NodeStateValue state);
   // True once `writer` has matched a reader of one of `consumers` (nodes seen on node_state): a
   // producer that waits for this before its first sample loses none of it to that consumer.

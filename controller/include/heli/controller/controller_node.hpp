@@ -2,6 +2,9 @@
 // controller status out, through the incremental MPC.
 #pragma once
 
+#include <string>
+#include <vector>
+
 #include "heli/config/config.hpp"
 
 namespace heli {
@@ -13,10 +16,10 @@ struct ControllerNodeOptions {
   double startup_timeout = 30;      // s
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
   bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
-  // Ready only once the command and status writers reach the recorder's readers (see the
-  // estimator's): a controller killed 9 ms into a lockstep flight had left none of its commands
-  // in the recording.
-  bool wait_for_recorder = false;
+  // Nodes that must be ready before it is (--wait-for). A recorder among them must also receive
+  // every command and status (see the estimator's): a controller killed 9 ms into a lockstep
+  // flight had left none of its commands in the recording.
+  std::vector<std::string> wait_for;
 };
 
 int run_controller_node(const Config& config, const ControllerNodeOptions& options);
