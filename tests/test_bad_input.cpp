@@ -181,6 +181,8 @@ std::vector<Case> cases() {
        "--wait-for estimatr,controller: 'estimatr' is not a heli node (one of plant, estimator"},
       {"cli", {"estimator", "--wait-for", "recorder,bogus", "--domain", d}, 2, "'bogus' is not a heli node"},
       {"cli", {"controller", "--wait-for", "Recorder", "--domain", d}, 2, "'Recorder' is not a heli node"},
+      {"cli", {"controller", "--standby", "--wait-for", "recorder,standby", "--domain", d}, 2, "the standby cannot wait for itself"},
+      {"cli", {"plant", "--wait-for", "bridge,plant", "--domain", d}, 2, "the plant cannot wait for itself"},
       {"cli", {"gateway", "--port", "/dev/null", "--wait-for", "board-sim", "--domain", d}, 2, "'board-sim' is not a heli node"},
       // Configuration: the file, the key, the value and the rule.
       {"config", {"sim", "--config", "@syntax.yaml", "--domain", d}, 2, "@syntax.yaml: line 2"},

@@ -74,8 +74,9 @@ std::string bind_address_problem(const std::string& address) {
   return "not a numeric IPv4 or IPv6 address (e.g. 127.0.0.1, 0.0.0.0, ::1)";
 }
 
-std::string unknown_node(const std::vector<std::string>& names) {
+std::string unknown_node(const std::vector<std::string>& names, const std::string& self) {
   for (const std::string& name : names) {
+    if (name == self) return "the " + self + " cannot wait for itself";
     if (std::find(std::begin(kNodeNames), std::end(kNodeNames), name) != std::end(kNodeNames)) continue;
     std::string list;
     for (const char* known : kNodeNames) list += (list.empty() ? "" : ", ") + std::string(known);

@@ -32,8 +32,8 @@ std::string bind_address_problem(const std::string& address);
 // topic, else the monitor would wait for its writer forever.
 std::string unknown_topic(const std::vector<std::string>& names);
 
-// Node names, as --wait-for takes them: each must be a heli node's (kNodeNames), else the node
-// would wait for it until its start-up timeout.
-std::string unknown_node(const std::vector<std::string>& names);
+// Node names, as --wait-for of node `self` takes them: each must be a heli node's (kNodeNames)
+// and not `self`, else the node would wait for it until its start-up timeout.
+std::string unknown_node(const std::vector<std::string>& names, const std::string& self);
 
 }  // namespace heli

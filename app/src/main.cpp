@@ -434,13 +434,14 @@ int run_command(int argc, char** argv) {
     if (*setpoint) return heli::send_setpoint(c, theta, psi, at, setpoint_timeout);
     if (*arm || *disarm) return heli::send_arm_request(c, bool(*arm), arm_timeout);
     if (*gateway && gateway->count("--wait-for") == 0 && gateway_mode == "host") gateway_wait = "estimator,controller";
-    for (auto [cmd, text, nodes] : {std::tuple{plant, &plant_wait, &plant_options.wait_for},
-                                    {estimator, &estimator_wait, &estimator_options.wait_for},
-                                    {controller, &controller_wait, &controller_options.wait_for},
-                                    {gateway, &gateway_wait, &gateway_options.wait_for}})
+    const char* controller_name = controller_options.standby ? "standby" : "controller";
+    for (auto [cmd, self, text, nodes] : {std::tuple{plant, "plant", &plant_wait, &plant_options.wait_for},
+                                          {estimator, "estimator", &estimator_wait, &estimator_options.wait_for},
+                                          {controller, controller_name, &controller_wait, &controller_options.wait_for},
+                                          {gateway, "gateway", &gateway_wait, &gateway_options.wait_for}})
       if (*cmd) {
         *nodes = heli::split_list(*text, ',', true);
-        if (const std::string why = heli::unknown_node(*nodes); !why.empty()) return refuse("--wait-for " + *text, why);
+        if (const std::string why = heli::unknown_node(*nodes, self); !why.empty()) return refuse("--wait-for " + *text, why);
       }
     heli::install_stop_handlers();
     for (auto [cmd, node] : {std::pair{plant, "plant"}, {estimator, "estimator"}, {controller, "controller"},
@@ -448,7 +449,7 @@ int run_command(int argc, char** argv) {
       if (*cmd) {
         const bool lockstep = (cmd == plant && !*plant_realtime) || (cmd == estimator && estimator_options.lockstep) ||
                               (cmd == controller && controller_options.lockstep);
-        schedule_node(c.realtime, controller_options.standby && cmd == controller ? "standby" : node, !lockstep);
+        schedule_node(c.realtime, cmd == controller ? controller_name : node, !lockstep);
       }
     if (*plant) {
       plant_options.lockstep = !*plant_realtime;

@@ -32,8 +32,8 @@ static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDu
               "a node must stop within heli sim's grace");
 
 // The names the nodes report their states under on heli/node_state, which --wait-for takes.
-inline constexpr const char* kNodeNames[] = {"plant",    "estimator", "controller", "standby", "setpoints",
-                                             "recorder", "monitor",   "gateway",    "board"};
+inline constexpr const char* kNodeNames[] = {"plant",   "estimator", "controller", "standby", "setpoints",
+                                             "recorder", "monitor",  "bridge",     "gateway", "board"};
 
 // SIGINT, SIGTERM and SIGHUP (unless ignored, as under nohup) set the flag that stop_requested()
 // reads; nodes poll it between waits.
