@@ -172,8 +172,8 @@ int run_command(int argc, char** argv) {
   estimator->add_flag("--lockstep", estimator_options.lockstep,
                       "the plant runs in lockstep: wait up to 2 s for a measurement before failing safe (not timeouts.estimate)");
   estimator->add_option("--wait-for", estimator_wait,
-                        "comma-separated nodes that must be ready before it is; a recorder among them must also "
-                        "receive every estimate (heli sim gives recorder)");
+                        "comma-separated nodes that must be ready before it is; a recorder among them must "
+                        "receive every estimate instead (heli sim gives recorder)");
 
   auto* controller = app.add_subcommand("controller", "the MPC controller participant");
   heli::ControllerNodeOptions controller_options;
@@ -187,8 +187,8 @@ int run_command(int argc, char** argv) {
   controller->add_flag("--lockstep", controller_options.lockstep,
                        "the plant runs in lockstep: wait up to 2 s for an estimate before failing safe (not timeouts.estimate)");
   controller->add_option("--wait-for", controller_wait,
-                         "comma-separated nodes that must be ready before it is; a recorder among them must also "
-                         "receive every command and status (heli sim gives recorder)");
+                         "comma-separated nodes that must be ready before it is; a recorder among them must "
+                         "receive every command and status instead (heli sim gives recorder)");
 
   auto* scenario = app.add_subcommand("scenario", "publish a set-point schedule and keep it available");
   add_common(scenario, common);

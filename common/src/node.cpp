@@ -142,6 +142,11 @@ std::string PeerStates::not_ready(const std::vector<std::string>& nodes) {
 
 bool PeerStates::all_ready(const std::vector<std::string>& nodes) { return not_ready(nodes).empty(); }
 
+std::vector<std::string> ready_before_producing(std::vector<std::string> wait_for) {
+  wait_for.erase(std::remove(wait_for.begin(), wait_for.end(), "recorder"), wait_for.end());
+  return wait_for;
+}
+
 std::string PeerStates::not_ready_note(const std::vector<std::string>& nodes) {
   const std::string missing = not_ready(nodes);
   return missing.empty() ? "" : "; --wait-for, not ready: " + missing;

@@ -24,6 +24,7 @@ class ControllerNode {
   ControllerNode(const Config& config, const ControllerNodeOptions& options)
       : config_(config),
         options_(options),
+        ready_peers_(ready_before_producing(options.wait_for)),
         estimates_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts,
                                              input_timeout(config.estimate_timeout, options.lockstep))),
         role_(options.standby ? Role::standby : Role::primary),
@@ -45,7 +46,7 @@ class ControllerNode {
           take_setpoints();
           // Not matched(): the controller's own command reader (watch_owner) is matched too.
           return estimate_reader_.matched() > 0 && node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) &&
-                 (!options_.wait_for_setpoints || schedule_.complete()) && node_.peers.all_ready(options_.wait_for) &&
+                 (!options_.wait_for_setpoints || schedule_.complete()) && node_.peers.all_ready(ready_peers_) &&
                  recorded();
         },
         options_.startup_timeout);
@@ -55,7 +56,7 @@ class ControllerNode {
                        "{}, set-point schedule {}{}{})",
                        options_.startup_timeout, estimate_reader_.matched(), command_writer_.matched(),
                        node_.peers.reaches_one_of(command_writer_, {"plant", "gateway"}) ? "yes" : "no",
-                       schedule_.complete() ? "complete" : "incomplete", node_.peers.not_ready_note(options_.wait_for),
+                       schedule_.complete() ? "complete" : "incomplete", node_.peers.not_ready_note(ready_peers_),
                        recorded() ? "" : "; the recorder does not read its commands and status yet");
       return 1;
     }
@@ -268,6 +269,7 @@ class ControllerNode {
 
   const Config& config_;
   ControllerNodeOptions options_;
+  const std::vector<std::string> ready_peers_;
   Mpc mpc_;
   SetpointSchedule schedule_;
   ReferenceTrajectory reference_;

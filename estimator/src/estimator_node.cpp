@@ -57,6 +57,7 @@ class EstimatorNode {
   EstimatorNode(const Config& config, const EstimatorNodeOptions& options)
       : config_(config),
         options_(options),
+        ready_peers_(ready_before_producing(options.wait_for)),
         estimator_(config),
         measurements_(SampleStream::for_timeout(config.estimate_timeout, config.mpc.Ts,
                                                 input_timeout(config.estimate_timeout, options.lockstep))),
@@ -70,7 +71,7 @@ class EstimatorNode {
             [&] {
               return measurement_reader_.matched() > 0 &&
                      node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) &&
-                     node_.peers.all_ready(options_.wait_for) && recorded();
+                     node_.peers.all_ready(ready_peers_) && recorded();
             },
             options_.startup_timeout)) {
       if (stop_requested()) return 0;
@@ -78,7 +79,7 @@ class EstimatorNode {
                        "among them: {}{}{})",
                        options_.startup_timeout, measurement_reader_.matched(), estimate_writer_.matched(),
                        node_.peers.reaches_one_of(estimate_writer_, {"controller", "standby"}) ? "yes" : "no",
-                       node_.peers.not_ready_note(options_.wait_for), recorded() ? "" : "; the recorder's not among them");
+                       node_.peers.not_ready_note(ready_peers_), recorded() ? "" : "; the recorder's not among them");
       return 1;
     }
     // Listening before saying ready: the plant starts on "ready" (see the controller).
@@ -166,6 +167,7 @@ class EstimatorNode {
 
   const Config& config_;
   EstimatorNodeOptions options_;
+  const std::vector<std::string> ready_peers_;
   StateEstimator estimator_;
   SampleStream measurements_;
   NodeContext node_;

@@ -73,6 +73,12 @@ class NodeLifecycle {
   double last_beat_ = 0;
 };
 
+// The nodes of an estimator's or controller's --wait-for that must be ready before it is: all but
+// a recorder, which must receive its samples instead (PeerStates::all_reach_if_waited). A recorder
+// is ready once it has a writer of every topic, so a secured node that waited for that would join
+// again, for nothing, whenever another node's handshake with the recorder was slow.
+std::vector<std::string> ready_before_producing(std::vector<std::string> wait_for);
+
 // The latest state of every other node on the domain.
 class PeerStates {
  public:

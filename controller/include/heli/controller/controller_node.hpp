@@ -16,8 +16,8 @@ struct ControllerNodeOptions {
   double startup_timeout = 30;      // s
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
   bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
-  // Nodes that must be ready before it is (--wait-for). A recorder among them must also receive
-  // every command and status (see the estimator's): a controller killed 9 ms into a lockstep
+  // Nodes that must be ready before it is (--wait-for). A recorder among them must receive every
+  // command and status instead (see the estimator's): a controller killed 9 ms into a lockstep
   // flight had left none of its commands in the recording.
   std::vector<std::string> wait_for;
 };
