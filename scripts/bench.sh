@@ -108,15 +108,18 @@ section_m4() {
 }
 
 # --- Real time: the loop's latency, plain and with DDS Security on, and its bare baseline ---------
-# Two 20 s real-time flights of one step on the same build; the plant measures each
+# Two real-time flights of one step on the same build; the plant measures each
 # measurement -> command round trip (3 hops, each encrypted and signed when secured). Then the
 # bare 3-hop chain (bench/bare_chain) at the same 20 Hz and with the loop's best-effort delivery.
+# Each lasts realtime_seconds: the p99 of a 20 s run (400 samples) is its 4th slowest, and it
+# moved by 300 us between two runs of the same build on this machine class.
+realtime_seconds=60
 section_realtime() {
   run cmake --build "$build" -j"$(nproc)" --target heli bare_chain
   local work="$build/bench_security" heli="$build/app/heli"
   rm -rf "$work" && mkdir -p "$work"
   run "$heli" keys init "$work/keys"
-  printf 'duration: 20\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.1, psi: 0}\n' > "$work/step.yaml"
+  printf 'duration: %d\nsetpoints:\n  - {t: 0, theta: 0, psi: 0}\n  - {t: 2, theta: 0.1, psi: 0}\n' "$realtime_seconds" > "$work/step.yaml"
   printf 'dds: {domain: 150}\n' > "$work/plain.yaml"
   printf 'dds: {domain: 151, security: {dir: %s}}\n' "$work/keys" > "$work/secured.yaml"
   for kind in plain secured; do
@@ -133,7 +136,8 @@ section_realtime() {
              code == 16 ? " (part flown in failsafe: the machine was too busy)" : "", m, p, x }'
   done
   for recorded in no yes; do
-    if [ "$recorded" = yes ]; then bare_chain_recorded 153 401 best_effort 0.05; else run "$build/bench/bare_chain" 152 401 best_effort 0.05; fi
+    local samples=$((realtime_seconds * 20 + 1))
+    if [ "$recorded" = yes ]; then bare_chain_recorded 153 "$samples" best_effort 0.05; else run "$build/bench/bare_chain" 152 "$samples" best_effort 0.05; fi
     bare_chain_figures | awk -v recorded="$recorded" '{
       printf "| measurement -> command in real time, bare 3-hop Fast DDS chain at 20 Hz%s%s | %d | %d | %d | us |\n",
              recorded == "yes" ? ", recorded by heli monitor" : "", ($2 > 0 ? " (" $2 " samples without their command)" : ""), $3, $4, $5 }'
