@@ -138,11 +138,14 @@ class Writer {
     return writer_->write(const_cast<T*>(&sample), params);
   }
   // Blocks until every matched reader has acknowledged what was written (before a node exits),
-  // in slices between which the node's heartbeat goes on. True at once if no reader is matched.
+  // in slices of up to 50 ms between which the node's heartbeat goes on, none past `timeout_s`.
+  // True at once if no reader is matched.
   bool wait_acknowledged(double timeout_s) {
     const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
     for (;;) {
-      if (writer_->wait_for_acknowledgments({0, 50000000}) == ReturnCode_t::RETCODE_OK) return true;
+      const double left = std::chrono::duration<double>(deadline - std::chrono::steady_clock::now()).count();
+      const eprosima::fastrtps::Duration_t slice(static_cast<long double>(std::clamp(left, 0.0, 0.05)));
+      if (writer_->wait_for_acknowledgments(slice) == ReturnCode_t::RETCODE_OK) return true;
       if (std::chrono::steady_clock::now() >= deadline) return false;
       beat_heartbeat();
     }

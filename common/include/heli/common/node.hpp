@@ -27,7 +27,7 @@ constexpr double kNodeStopGrace = 5.0;
 // most this much at exit.
 constexpr double kLastStateTimeout = 1.0;
 // A node's stop: its writers' last samples acknowledged, its last state, its participant deleted
-// (or its stack written), and 0.2 s for the 50 ms slices that the acknowledgement waits poll in.
+// (or its stack written), with 0.2 s left for the launcher to see the node gone.
 static_assert(kExitAckTimeout + kLastStateTimeout + kTeardownPatience + kStackDumpWait + 0.2 <= kNodeStopGrace,
               "a node must stop within heli sim's grace");
 
