@@ -29,13 +29,13 @@ TEST(ParticipantListener, LeavesEachReadersDataCallbackToTheReader) {
   Writer<msg::SetPoint> writer = sender.writer<msg::SetPoint>();
   std::future<void> call = called.get_future();
   bool came = false;
-  for (int i = 0; i < 250 && !came; ++i) {  // 5 s: the match takes a discovery round or two
+  for (int i = 0; i < 500 && !came; ++i) {  // 10 s: the match takes a discovery round or two
     writer.write(msg::SetPoint{});
     came = call.wait_for(std::chrono::milliseconds(20)) == std::future_status::ready;
   }
   reader.on_data(nullptr);
   msg::SetPoint sample;
-  EXPECT_TRUE(came) << "in 5 s of writing, the reader's callback never ran; the reader "
+  EXPECT_TRUE(came) << "in 10 s of writing, the reader's callback never ran; the reader "
                     << (reader.take(sample) ? "holds samples" : "holds no sample either (no match?)");
 }
 

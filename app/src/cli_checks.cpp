@@ -8,8 +8,8 @@
 #include <sstream>
 #include <system_error>
 
-#include "heli/common/realtime.hpp"
 #include "heli/common/node.hpp"
+#include "heli/common/realtime.hpp"
 #include "heli/common/topics.hpp"
 
 namespace heli {

@@ -13,9 +13,9 @@ struct EstimatorNodeOptions {
   bool stay = false;  // once the run is over, wait for the next plant instead of exiting
   bool lockstep = false;  // the plant runs in lockstep: a silent input is late (topics::kLockstepPatience)
   // Nodes that must be ready before it is (--wait-for). A recorder among them must receive every
-  // estimate instead (ready_before_producing says why): a writer sends a reader nothing before it has matched it, so the estimates of
-  // an estimator that died just after the start would never reach the recording (its durable
-  // history goes with it).
+  // estimate instead (ready_before_producing says why): a writer sends a reader nothing before it
+  // has matched it, so the estimates of an estimator that died just after the start would never
+  // reach the recording (its durable history goes with it).
   std::vector<std::string> wait_for;
 };
 
