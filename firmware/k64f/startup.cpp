@@ -5,16 +5,14 @@
 
 #include "../common/fault.hpp"
 #include "../common/runtime.hpp"
+#include "../common/vectors.hpp"
 #include "board_k64f.hpp"
 #include "config.hpp"
 #include "mk64f12.hpp"
 
 extern "C" {
-extern std::uint32_t __handler_stack_top[];
 int main();
-void Reset_Handler();
 // Every fault and every unexpected interrupt: motors off, record, reset (common/fault.hpp).
-void Default_Handler();
 void NMI_Handler() noexcept __attribute__((alias("Default_Handler")));
 void HardFault_Handler() noexcept __attribute__((alias("Default_Handler")));
 void MemManage_Handler() noexcept __attribute__((alias("Default_Handler")));
@@ -30,28 +28,10 @@ void PIT0_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
 void PORTC_IRQHandler() noexcept __attribute__((weak, alias("Default_Handler")));
 }
 
-using Handler = void (*)();
+using VectorTable = heli::rt::VectorTable<k64::kIrqCount>;
 
-struct VectorTable {
-  std::uint32_t* initial_sp;
-  Handler exceptions[15];  // vector entries 1..15
-  Handler irqs[k64::kIrqCount];
-};
-
-// Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
-  VectorTable v{__handler_stack_top, {}, {}};
-  v.exceptions[1 - 1] = Reset_Handler;
-  v.exceptions[2 - 1] = NMI_Handler;
-  v.exceptions[3 - 1] = HardFault_Handler;
-  v.exceptions[4 - 1] = MemManage_Handler;
-  v.exceptions[5 - 1] = BusFault_Handler;
-  v.exceptions[6 - 1] = UsageFault_Handler;
-  v.exceptions[11 - 1] = SVC_Handler;
-  v.exceptions[12 - 1] = DebugMon_Handler;
-  v.exceptions[14 - 1] = PendSV_Handler;
-  v.exceptions[15 - 1] = SysTick_Handler;
-  for (auto& h : v.irqs) h = Default_Handler;
+  VectorTable v = heli::rt::core_vectors<k64::kIrqCount>();
   v.irqs[k64::kIrqUart0RxTx] = UART0_RX_TX_IRQHandler;
   v.irqs[k64::kIrqUart0Err] = UART0_ERR_IRQHandler;
   v.irqs[k64::kIrqPit0] = PIT0_IRQHandler;

@@ -7,14 +7,11 @@
 #include "../common/fault.hpp"
 #include "../common/format.hpp"
 #include "../common/runtime.hpp"
+#include "../common/vectors.hpp"
 #include "mps2.hpp"
 
 extern "C" {
-extern std::uint32_t __handler_stack_top[];
 int main();
-void Reset_Handler();
-void HardFault_Handler();
-void Default_Handler();
 void NMI_Handler() noexcept __attribute__((alias("Default_Handler")));
 void MemManage_Handler() noexcept __attribute__((alias("Default_Handler")));
 void BusFault_Handler() noexcept __attribute__((alias("Default_Handler")));
@@ -31,27 +28,10 @@ namespace heli::mps2 {
 __attribute__((section(".noinit"))) volatile std::uint32_t g_esc_pulse_us[2];
 }
 
-using Handler = void (*)();
-struct VectorTable {
-  std::uint32_t* initial_sp;
-  Handler exceptions[15];  // vector entries 1..15
-  Handler irqs[32];
-};
+using VectorTable = heli::rt::VectorTable<32>;
 
-// Entry n of the table is exceptions[n - 1]; 7..10 and 13 are reserved (0).
 constexpr VectorTable make_vectors() {
-  VectorTable v{__handler_stack_top, {}, {}};
-  v.exceptions[1 - 1] = Reset_Handler;
-  v.exceptions[2 - 1] = NMI_Handler;
-  v.exceptions[3 - 1] = HardFault_Handler;
-  v.exceptions[4 - 1] = MemManage_Handler;
-  v.exceptions[5 - 1] = BusFault_Handler;
-  v.exceptions[6 - 1] = UsageFault_Handler;
-  v.exceptions[11 - 1] = SVC_Handler;
-  v.exceptions[12 - 1] = DebugMon_Handler;
-  v.exceptions[14 - 1] = PendSV_Handler;
-  v.exceptions[15 - 1] = SysTick_Handler;
-  for (auto& h : v.irqs) h = Default_Handler;
+  VectorTable v = heli::rt::core_vectors<32>();
   v.irqs[0] = UART0_IRQHandler;  // UART0 RX and TX (QEMU: TX = 2n, RX = 2n + 1; either way)
   v.irqs[1] = UART0_IRQHandler;
   v.irqs[12] = UART0_IRQHandler;  // combined overflow
@@ -73,7 +53,7 @@ extern "C" __attribute__((naked)) void Default_Handler() { __asm volatile("b hel
 // A semihosting call (BKPT 0xAB) without -semihosting-config arrives here as a HardFault: make it
 // return -1 (r0) and continue after the BKPT, so images also run without semihosting. Any other
 // HardFault takes the fault path.
-extern "C" __attribute__((naked)) void HardFault_Handler() {
+extern "C" __attribute__((naked)) void HardFault_Handler() noexcept {
   __asm volatile(
       "tst lr, #4\n"
       "ite eq\n"
