@@ -74,15 +74,24 @@ std::string bind_address_problem(const std::string& address) {
   return "not a numeric IPv4 or IPv6 address (e.g. 127.0.0.1, 0.0.0.0, ::1)";
 }
 
-std::string unknown_node(const std::vector<std::string>& names, const std::string& self) {
+namespace {
+
+// The first of `names` that is not among `known`: "'x' is not a heli WHAT (one of a, b)", or "".
+std::string first_unknown(const std::vector<std::string>& names, const std::vector<std::string>& known, const char* what) {
   for (const std::string& name : names) {
-    if (name == self) return "the " + self + " cannot wait for itself";
-    if (std::find(std::begin(kNodeNames), std::end(kNodeNames), name) != std::end(kNodeNames)) continue;
+    if (std::find(known.begin(), known.end(), name) != known.end()) continue;
     std::string list;
-    for (const char* known : kNodeNames) list += (list.empty() ? "" : ", ") + std::string(known);
-    return "'" + name + "' is not a heli node (one of " + list + ")";
+    for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
+    return "'" + name + "' is not a heli " + what + " (one of " + list + ")";
   }
   return "";
+}
+
+}  // namespace
+
+std::string unknown_node(const std::vector<std::string>& names, const std::string& self) {
+  if (std::find(names.begin(), names.end(), self) != names.end()) return "the " + self + " cannot wait for itself";
+  return first_unknown(names, {std::begin(kNodeNames), std::end(kNodeNames)}, "node");
 }
 
 std::string unknown_topic(const std::vector<std::string>& names) {
@@ -90,15 +99,7 @@ std::string unknown_topic(const std::vector<std::string>& names) {
   topics::for_each_data_topic([&](auto topic) {
     known.push_back(std::string(topics::Traits<typename decltype(topic)::type>::name).substr(5));  // without "heli/"
   });
-  for (const std::string& name : names) {
-    bool found = false;
-    for (const std::string& k : known) found = found || k == name;
-    if (found) continue;
-    std::string list;
-    for (const std::string& k : known) list += (list.empty() ? "" : ", ") + k;
-    return "'" + name + "' is not a heli topic (one of " + list + ")";
-  }
-  return "";
+  return first_unknown(names, known, "topic");
 }
 
 }  // namespace heli
